@@ -1,0 +1,14 @@
+//! mochi: clean, physically plausible multi-person object-handling motion with synthesized hands.
+//!
+//! Layers (imports point downwards only):
+//! - [`graph`], [`cache`], [`config`]: the engine — a content-hashed dataflow graph with an on-disk
+//!   cache. It knows nothing about bodies, hands or objects.
+//! - [`steps`]: one file per pipeline step, registered with the engine.
+//! - [`metrics`], [`motion`]: motion algorithms and the evaluation metrics.
+//! - [`geom`]: geometry (interpolation, meshes).
+//! - [`io`]: readers and writers of the scene formats.
+//! - [`scene`]: the data model.
+
+pub mod geom;
+pub mod io;
+pub mod scene;
