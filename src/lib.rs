@@ -9,6 +9,10 @@
 //! - [`io`]: readers and writers of the scene formats.
 //! - [`scene`]: the data model.
 
+pub mod backend;
+pub mod cache;
+pub mod config;
 pub mod geom;
+pub mod graph;
 pub mod io;
 pub mod scene;
