@@ -338,41 +338,39 @@ fn set_path(t: &mut toml::Table, path: &[String], v: toml::Value) -> Result<(), 
     Ok(())
 }
 
+/// Steps ordered by depth (longest path from a source), ties by id: deterministic and
+/// topological (the config has no cycles).
 fn topo_steps(config: &PipelineConfig) -> Vec<&str> {
-    let mut indeg: BTreeMap<&str, usize> = config.steps.keys().map(|k| (k.as_str(), 0)).collect();
-    let mut down: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
-    for (id, s) in &config.steps {
-        let ups: BTreeSet<&str> = s
+    fn depth<'a>(
+        id: &'a str,
+        config: &'a PipelineConfig,
+        memo: &mut BTreeMap<&'a str, usize>,
+    ) -> usize {
+        if let Some(d) = memo.get(id) {
+            return *d;
+        }
+        let d = config.steps[id]
             .inputs
             .values()
             .filter_map(|r| match r {
-                InputRef::Steps(v) => Some(v.iter().map(String::as_str)),
+                InputRef::Steps(v) => Some(v),
                 InputRef::File(_) => None,
             })
             .flatten()
-            .collect();
-        for u in ups {
-            *indeg.get_mut(id.as_str()).expect("step present") += 1;
-            down.entry(u).or_default().push(id);
-        }
+            .map(|u| depth(u, config, memo) + 1)
+            .max()
+            .unwrap_or(0);
+        memo.insert(id, d);
+        d
     }
-    let mut ready: BTreeSet<&str> = indeg
-        .iter()
-        .filter(|(_, d)| **d == 0)
-        .map(|(k, _)| *k)
+    let mut memo = BTreeMap::new();
+    let mut ids: Vec<(usize, &str)> = config
+        .steps
+        .keys()
+        .map(|k| (depth(k, config, &mut memo), k.as_str()))
         .collect();
-    let mut out = Vec::new();
-    while let Some(n) = ready.pop_first() {
-        out.push(n);
-        for d in down.get(n).cloned().unwrap_or_default() {
-            let e = indeg.get_mut(d).expect("step present");
-            *e -= 1;
-            if *e == 0 {
-                ready.insert(d);
-            }
-        }
-    }
-    out
+    ids.sort();
+    ids.into_iter().map(|(_, k)| k).collect()
 }
 
 fn combinations(config: &PipelineConfig) -> Vec<Vec<usize>> {
