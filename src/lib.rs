@@ -15,4 +15,6 @@ pub mod config;
 pub mod geom;
 pub mod graph;
 pub mod io;
+pub mod metrics;
+pub mod motion;
 pub mod scene;

@@ -1,1 +1,3 @@
 //! Geometry: interpolation, meshes.
+
+pub mod interp;
