@@ -10,11 +10,15 @@
 //! - [`scene`]: the data model.
 
 pub mod backend;
+pub mod bench;
 pub mod cache;
+pub mod cli;
 pub mod config;
+pub mod demo;
 pub mod geom;
 pub mod graph;
 pub mod io;
 pub mod metrics;
 pub mod motion;
 pub mod scene;
+pub mod steps;

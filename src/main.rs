@@ -1,1 +1,5 @@
-fn main() {}
+//! The `mochi` command line: parse, set up logging, call the library, map errors to exit codes.
+
+fn main() -> std::process::ExitCode {
+    mochi::cli::main()
+}

@@ -191,6 +191,8 @@ pub struct RunReport {
     pub seconds: f64,
 }
 
+type NodeResult = Result<(Done, NodeEvent), EngineError>;
+
 struct Done {
     value: Option<AnyValue>,
     digest: Option<Digest>,
@@ -251,7 +253,7 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
     let mut events: Vec<Option<NodeEvent>> = vec![None; plan.nodes.len()];
 
     for level in levels(plan) {
-        let results: Vec<(usize, Result<(Done, NodeEvent), EngineError>)> = level
+        let results: Vec<(usize, NodeResult)> = level
             .par_iter()
             .map(|&i| {
                 let r = run_node(plan, i, &done, &store, opts, multi.as_ref(), &file_digests);

@@ -77,6 +77,9 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
+/// A sweep assignment: axis index → value index.
+type Assignment = BTreeMap<usize, usize>;
+
 /// Build the plan of a pipeline against the registered steps.
 pub fn plan(config: PipelineConfig, registry: &Registry) -> Result<Plan, ConfigError> {
     let file = config.file.clone();
@@ -180,7 +183,8 @@ pub fn plan(config: PipelineConfig, registry: &Registry) -> Result<Plan, ConfigE
     let combos = combinations(&config);
 
     let mut nodes: Vec<Node> = Vec::new();
-    let mut by_step: BTreeMap<&str, Vec<(BTreeMap<usize, usize>, usize)>> = BTreeMap::new();
+    // Per step: (assignment axis → value index, node index) of each of its nodes.
+    let mut by_step: BTreeMap<&str, Vec<(Assignment, usize)>> = BTreeMap::new();
     for id in &order {
         let s = &config.steps[*id];
         let step = kinds[id].clone();

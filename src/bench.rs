@@ -1,0 +1,220 @@
+//! `mochi bench NAME`: medians of repeated runs, as a table or one JSON object.
+//!
+//! Later stages register their benchmarks in [`BENCHES`].
+
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `mochi bench`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// The benchmark (`list` shows them all).
+    pub name: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Repetitions (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// The pipeline the pipeline benchmarks use.
+    #[arg(long, default_value = "pipelines/demo.toml")]
+    pub pipeline: PathBuf,
+}
+
+/// The result of a benchmark.
+#[derive(Debug, serde::Serialize)]
+pub struct BenchResult {
+    /// Benchmark name.
+    pub name: String,
+    /// Median seconds of one repetition.
+    pub median_s: f64,
+    /// Repetitions.
+    pub runs: usize,
+    /// Further figures.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, f64>,
+}
+
+type BenchFn = fn(&BenchArgs) -> anyhow::Result<BenchResult>;
+
+/// Registered benchmarks: name, description, function.
+pub const BENCHES: &[(&str, &str, BenchFn)] = &[
+    (
+        "cached-run",
+        "a fully cached re-run of the pipeline (plan + lookups + exports), in process",
+        cached_run,
+    ),
+    (
+        "preprocess",
+        "Stage 0 object-trajectory cleanup of the pipeline's first scene",
+        preprocess,
+    ),
+    ("key", "computing 10 000 node keys", keys),
+];
+
+/// Median of a sample (sorted copy; the mean of the middle two for an even count).
+pub fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Time `f` `runs` times; the seconds of each.
+pub fn time_runs(
+    runs: usize,
+    mut f: impl FnMut() -> anyhow::Result<()>,
+) -> anyhow::Result<Vec<f64>> {
+    (0..runs.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f()?;
+            Ok(t.elapsed().as_secs_f64())
+        })
+        .collect()
+}
+
+/// Run `mochi bench`.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    if args.name == "list" {
+        for (name, what, _) in BENCHES {
+            println!("{name:<12} {what}");
+        }
+        return Ok(());
+    }
+    let (_, _, f) = BENCHES
+        .iter()
+        .find(|(n, _, _)| *n == args.name)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "no benchmark `{}`; known: {}",
+                args.name,
+                BENCHES.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
+            )
+        })?;
+    let r = f(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!("| benchmark | median (s) | runs |");
+        println!("|---|---:|---:|");
+        println!("| {} | {:.6} | {} |", r.name, r.median_s, r.runs);
+        for (k, v) in &r.extra {
+            println!("| {k} | {v:.6} | |");
+        }
+    }
+    Ok(())
+}
+
+fn run_pipeline(
+    pipeline: &Path,
+    cache: &Path,
+    out: &Path,
+) -> anyhow::Result<crate::graph::RunReport> {
+    let plan = crate::cli::load_plan(pipeline)?;
+    let opts = crate::graph::RunOptions::new(cache, out);
+    Ok(crate::graph::run(&plan, &opts)?)
+}
+
+fn cached_run(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    let tmp = tempfile::tempdir().context("creating a temporary cache")?;
+    let cache = tmp.path().join("cache");
+    let out = tmp.path().join("out");
+    let cold = time_runs(1, || run_pipeline(&args.pipeline, &cache, &out).map(|_| ()))?;
+    let warm = time_runs(args.runs, || {
+        let r = run_pipeline(&args.pipeline, &cache, &out)?;
+        anyhow::ensure!(
+            r.log.ran().is_empty(),
+            "a warm run re-ran {:?}",
+            r.log.ran()
+        );
+        Ok(())
+    })?;
+    Ok(BenchResult {
+        name: "cached-run".into(),
+        median_s: median(&warm),
+        runs: warm.len(),
+        extra: BTreeMap::from([("cold_s".into(), cold[0])]),
+    })
+}
+
+fn preprocess(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    let plan = crate::cli::load_plan(&args.pipeline)?;
+    let node = plan
+        .nodes
+        .iter()
+        .find(|n| n.step.name() == "load")
+        .context("the pipeline has no `load` step")?;
+    let path = node
+        .files
+        .get("scene")
+        .context("`load` has no scene file")?;
+    let scene = crate::io::manifest::read_scene(path)?;
+    let params = crate::motion::object_clean::CleanParams::default();
+    let mut repaired = 0;
+    let times = time_runs(args.runs, || {
+        let r = crate::motion::object_clean::clean_object_track(
+            &scene.object.poses,
+            scene.fps,
+            &params,
+        );
+        repaired = r.repaired.len();
+        Ok(())
+    })?;
+    Ok(BenchResult {
+        name: "preprocess".into(),
+        median_s: median(&times),
+        runs: times.len(),
+        extra: BTreeMap::from([
+            ("frames".into(), scene.frames() as f64),
+            ("repaired".into(), repaired as f64),
+        ]),
+    })
+}
+
+fn keys(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::cache::{Digest, KeyParts};
+    let parts: Vec<KeyParts> = (0..10_000u64)
+        .map(|i| KeyParts {
+            step: "preprocess".into(),
+            version: 1,
+            params: serde_json::json!({"threshold": 6.0, "i": i}),
+            inputs: vec![("scene".into(), vec![Digest::of(&i.to_le_bytes())])],
+            files: vec![],
+            seed: Some(i),
+            backend: None,
+        })
+        .collect();
+    let times = time_runs(args.runs, || {
+        let mut acc = 0u8;
+        for p in &parts {
+            acc ^= p.digest().0[0];
+        }
+        std::hint::black_box(acc);
+        Ok(())
+    })?;
+    Ok(BenchResult {
+        name: "key".into(),
+        median_s: median(&times),
+        runs: times.len(),
+        extra: BTreeMap::from([("per_key_us".into(), median(&times) / 1e4 * 1e6)]),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn median_of_odd_and_even_samples() {
+        assert_eq!(super::median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(super::median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(super::median(&[]).is_nan());
+    }
+}

@@ -1,0 +1,337 @@
+//! The command-line interface.
+//!
+//! Exit codes: 0 success; 1 internal failure; 2 bad input (usage, configuration or data).
+
+use crate::cache::Store;
+use crate::config::{ConfigError, PipelineConfig};
+use crate::graph::{self, RunOptions, Status};
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// mochi: clean multi-person object-handling motion with synthesized hands.
+#[derive(Parser, Debug)]
+#[command(name = "mochi", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a pipeline, re-using cached results.
+    Run(RunArgs),
+    /// Inspect or clean the cache.
+    Cache {
+        #[command(subcommand)]
+        command: CacheCommand,
+        /// The cache folder.
+        #[arg(long, global = true, default_value = "cache", env = "MOCHI_CACHE")]
+        cache: PathBuf,
+    },
+    /// Run a benchmark and print medians.
+    Bench(crate::bench::BenchArgs),
+    /// Build the bundled assets from the open data (see assets/README.md).
+    Assets {
+        #[command(subcommand)]
+        command: AssetsCommand,
+    },
+    /// List the registered steps.
+    Steps,
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// The pipeline file.
+    pipeline: PathBuf,
+    /// The cache folder.
+    #[arg(long, default_value = "cache", env = "MOCHI_CACHE")]
+    cache: PathBuf,
+    /// The output folder (default `out/<pipeline name>`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print, for every node, whether it ran and which key part changed.
+    #[arg(long)]
+    explain: bool,
+    /// Plan and look up only: run and write nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Re-run the nodes of this step id or kind even if cached (repeatable).
+    #[arg(long, value_name = "STEP")]
+    force: Vec<String>,
+    /// Write the execution log as JSON to this file.
+    #[arg(long)]
+    log: Option<PathBuf>,
+}
+
+#[derive(Subcommand, Debug)]
+enum CacheCommand {
+    /// Entries and bytes per step.
+    Stats,
+    /// Check every entry's payload digest.
+    Verify {
+        /// Remove the entries that fail.
+        #[arg(long)]
+        fix: bool,
+    },
+    /// Remove leftovers of interrupted writes, corrupt entries and, optionally, old entries.
+    Gc {
+        /// Also remove entries older than this many days.
+        #[arg(long)]
+        older_than_days: Option<u64>,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum AssetsCommand {
+    /// Build the demo scene (two persons carrying a box) from a CMU BVH clip.
+    Demo {
+        /// The CMU BVH clip (metre-scaled).
+        #[arg(long, default_value = "../shared/data/cmu/bvh/scaled_131_01.bvh")]
+        bvh: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "assets/demo")]
+        out: PathBuf,
+    },
+}
+
+/// An error at the CLI edge with its exit code.
+struct Failure {
+    bad_input: bool,
+    error: anyhow::Error,
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        let error: anyhow::Error = e.into();
+        let bad_input = error.chain().any(|c| {
+            c.downcast_ref::<ConfigError>().is_some()
+                || c.downcast_ref::<crate::io::DataError>().is_some()
+                || c.downcast_ref::<graph::EngineError>()
+                    .is_some_and(graph::EngineError::is_bad_input)
+        });
+        Failure { bad_input, error }
+    }
+}
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("MOCHI_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {:#}", f.error);
+            ExitCode::from(if f.bad_input { 2 } else { 1 })
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Cache { command, cache } => cache_cmd(command, &cache),
+        Command::Bench(args) => crate::bench::run(&args).map_err(Failure::from),
+        Command::Assets { command } => match command {
+            AssetsCommand::Demo { bvh, out } => {
+                let files = crate::demo::build_demo(&bvh, &out)?;
+                for f in files {
+                    println!("wrote {}", f.display());
+                }
+                Ok(())
+            }
+        },
+        Command::Steps => {
+            let reg = crate::steps::registry();
+            for name in reg.names() {
+                if let Some(s) = reg.get(name) {
+                    let slots: Vec<&str> = s.slots().iter().map(|s| s.name).collect();
+                    println!(
+                        "{name:<12} v{:<3} inputs: {}",
+                        s.version(),
+                        slots.join(", ")
+                    );
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Load and plan a pipeline with the registered steps.
+pub fn load_plan(path: &Path) -> Result<graph::Plan, ConfigError> {
+    let cfg = PipelineConfig::load(path)?;
+    graph::plan(cfg, &crate::steps::registry())
+}
+
+fn run(args: RunArgs) -> Result<(), Failure> {
+    let plan = load_plan(&args.pipeline)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&plan.config.name));
+    let mut opts = RunOptions::new(&args.cache, &out);
+    opts.jobs = args.jobs;
+    opts.force = args.force.clone();
+    opts.dry_run = args.dry_run;
+    opts.progress = true;
+    let report = match graph::run(&plan, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            if let graph::EngineError::Step { log, .. } = &e
+                && args.explain
+            {
+                print_log(log, true);
+            }
+            return Err(e.into());
+        }
+    };
+    if let Some(path) = &args.log {
+        let json = serde_json::to_vec_pretty(&report.log)?;
+        std::fs::write(path, json).with_context(|| format!("writing `{}`", path.display()))?;
+    }
+    print_log(&report.log, args.explain);
+    let count = |s: Status| report.log.events.iter().filter(|e| e.status == s).count();
+    if args.dry_run {
+        println!(
+            "{}: {} nodes, {} would run, {} cached",
+            plan.config.name,
+            report.log.events.len(),
+            count(Status::WouldRun),
+            count(Status::WouldHit)
+        );
+    } else {
+        println!(
+            "{}: {} nodes, {} ran, {} cached, {:.2} s; {} files in `{}`",
+            plan.config.name,
+            report.log.events.len(),
+            count(Status::Ran),
+            count(Status::Hit),
+            report.seconds,
+            report.exported.len(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn print_log(log: &graph::ExecLog, explain: bool) {
+    if !explain {
+        return;
+    }
+    for e in &log.events {
+        let status = match e.status {
+            Status::Hit => "cached",
+            Status::Ran => "ran",
+            Status::WouldHit => "would hit",
+            Status::WouldRun => "would run",
+            Status::Skipped => "skipped",
+            Status::Failed => "failed",
+        };
+        let why: Vec<String> = e.reasons.iter().map(ToString::to_string).collect();
+        if why.is_empty() {
+            println!("{status:>9}  {}", e.node);
+        } else {
+            println!("{status:>9}  {}: {}", e.node, why.join("; "));
+        }
+    }
+}
+
+fn cache_cmd(cmd: CacheCommand, root: &Path) -> Result<(), Failure> {
+    let store = Store::new(root);
+    let entries = store.entries()?;
+    match cmd {
+        CacheCommand::Stats => {
+            let mut per: std::collections::BTreeMap<String, (usize, u64)> = Default::default();
+            for (step, dir) in &entries {
+                let size = dir_size(dir);
+                let e = per.entry(step.clone()).or_default();
+                e.0 += 1;
+                e.1 += size;
+            }
+            println!("{:<14} {:>8} {:>12}", "step", "entries", "bytes");
+            for (step, (n, bytes)) in &per {
+                println!("{step:<14} {n:>8} {bytes:>12}");
+            }
+            let total: u64 = per.values().map(|v| v.1).sum();
+            println!("{:<14} {:>8} {:>12}", "total", entries.len(), total);
+        }
+        CacheCommand::Verify { fix } => {
+            let mut bad = 0;
+            for (step, dir) in &entries {
+                if let Err(why) = Store::verify_dir(dir) {
+                    bad += 1;
+                    println!("corrupt  {step} {}: {why}", dir.display());
+                    if fix {
+                        std::fs::remove_dir_all(dir)
+                            .with_context(|| format!("removing `{}`", dir.display()))?;
+                    }
+                }
+            }
+            println!(
+                "{} entries, {bad} corrupt{}",
+                entries.len(),
+                if fix && bad > 0 { " (removed)" } else { "" }
+            );
+            if bad > 0 && !fix {
+                return Err(anyhow::anyhow!("{bad} corrupt entries (run `mochi cache verify --fix` or just re-run: they are recomputed)").into());
+            }
+        }
+        CacheCommand::Gc { older_than_days } => {
+            let mut removed = 0usize;
+            for dir in store.leftovers()? {
+                std::fs::remove_dir_all(&dir)
+                    .with_context(|| format!("removing `{}`", dir.display()))?;
+                removed += 1;
+            }
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            for (_, dir) in &entries {
+                let corrupt = Store::verify_dir(dir).is_err();
+                let old = older_than_days.is_some_and(|days| {
+                    Store::created(dir).is_some_and(|c| now.saturating_sub(c) > days * 86_400)
+                });
+                if corrupt || old {
+                    std::fs::remove_dir_all(dir)
+                        .with_context(|| format!("removing `{}`", dir.display()))?;
+                    removed += 1;
+                }
+            }
+            println!("removed {removed} folders");
+        }
+    }
+    Ok(())
+}
+
+fn dir_size(dir: &Path) -> u64 {
+    std::fs::read_dir(dir)
+        .map(|it| {
+            it.filter_map(Result::ok)
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum()
+        })
+        .unwrap_or(0)
+}
