@@ -24,34 +24,14 @@ pub const SPIKE_FRAME: usize = 40;
 /// Frames of the injected stall (the object freezes, then jumps back onto its path).
 pub const STALL_FRAMES: std::ops::Range<usize> = 90..96;
 
-/// An axis-aligned box mesh centred at the origin with the given full extents (12 triangles,
-/// counter-clockwise seen from outside).
+/// An axis-aligned box mesh centred at the origin with the given full extents.
 pub fn box_mesh(size: Vec3) -> Mesh {
-    let h = size * 0.5;
-    let vertices: Vec<Vec3> = (0..8)
-        .map(|i| {
-            Vec3::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            )
-        })
-        .collect();
-    let faces = vec![
-        [0, 4, 6],
-        [0, 6, 2], // -x
-        [1, 3, 7],
-        [1, 7, 5], // +x
-        [0, 1, 5],
-        [0, 5, 4], // -y
-        [2, 6, 7],
-        [2, 7, 3], // +y
-        [0, 2, 3],
-        [0, 3, 1], // -z
-        [4, 5, 7],
-        [4, 7, 6], // +z
-    ];
-    Mesh { vertices, faces }
+    let mut m = Mesh {
+        vertices: Vec::new(),
+        faces: Vec::new(),
+    };
+    crate::geom::shapes::add_box(&mut m, Vec3::ZERO, size);
+    m
 }
 
 /// Build the demo scene from a metre-scaled CMU BVH clip and write it under `out`.

@@ -1,3 +1,4 @@
 //! Geometry: interpolation, meshes.
 
 pub mod interp;
+pub mod shapes;
