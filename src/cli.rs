@@ -97,6 +97,15 @@ enum AssetsCommand {
         #[arg(long, default_value = "assets/demo")]
         out: PathBuf,
     },
+    /// Convert the open objects (Poly Haven stool and table, YCB boxes) into canonical meshes.
+    Objects {
+        /// The open-data objects folder.
+        #[arg(long, default_value = "../shared/data/objects")]
+        from: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "assets/objects")]
+        out: PathBuf,
+    },
 }
 
 /// An error at the CLI edge with its exit code.
@@ -153,12 +162,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Cache { command, cache } => cache_cmd(command, &cache),
         Command::Bench(args) => crate::bench::run(&args).map_err(Failure::from),
         Command::Assets { command } => match command {
-            AssetsCommand::Demo { bvh, out } => {
-                let files = crate::demo::build_demo(&bvh, &out)?;
-                for f in files {
-                    println!("wrote {}", f.display());
-                }
-                Ok(())
+            AssetsCommand::Demo { bvh, out } => print_written(crate::assets::build_demo(&bvh, &out)?),
+            AssetsCommand::Objects { from, out } => {
+                print_written(crate::assets::convert_objects(&from, &out)?)
             }
         },
         Command::Steps => {
@@ -176,6 +182,13 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
     }
+}
+
+fn print_written(files: Vec<PathBuf>) -> Result<(), Failure> {
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
 }
 
 /// Load and plan a pipeline with the registered steps.

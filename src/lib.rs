@@ -14,7 +14,7 @@ pub mod bench;
 pub mod cache;
 pub mod cli;
 pub mod config;
-pub mod demo;
+pub mod assets;
 pub mod geom;
 pub mod graph;
 pub mod io;

@@ -1,4 +1,5 @@
 //! Geometry: interpolation, meshes.
 
 pub mod interp;
+pub mod mesh_query;
 pub mod shapes;

@@ -11,6 +11,7 @@ pub mod bvh;
 pub mod bvh_map;
 pub mod error;
 pub mod fsutil;
+pub mod glb_scene;
 pub mod manifest;
 pub mod manifest_write;
 pub mod mesh;

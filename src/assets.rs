@@ -1,3 +1,5 @@
+//! Bundled assets, built from the open data by `mochi assets …`.
+//!
 //! `mochi assets demo`: the bundled demo scene, built from one CMU BVH clip.
 //!
 //! Two persons walk side by side (the same CMU clip 131_01 "start, walk, stop", the second
@@ -122,4 +124,96 @@ pub fn demo_scene(bvh_path: &Path) -> Result<Scene, DataError> {
         mesh: box_mesh(Vec3::new(0.5, 0.3, 0.35)),
         repaired_frames: Vec::new(),
     })
+}
+
+/// One open object of `../shared/data/objects` and how to bring it into the canonical frame.
+struct ObjectSource {
+    file: &'static str,
+    name: &'static str,
+    z_up: bool,
+    licence: &'static str,
+}
+
+const OBJECTS: &[ObjectSource] = &[
+    ObjectSource {
+        file: "polyhaven_cc0/painted_wooden_stool_1k.gltf",
+        name: "stool",
+        z_up: false,
+        licence: "CC0 1.0 (Poly Haven, painted wooden stool)",
+    },
+    ObjectSource {
+        file: "polyhaven_cc0/wooden_table_02_1k.gltf",
+        name: "table",
+        z_up: false,
+        licence: "CC0 1.0 (Poly Haven, wooden table 02)",
+    },
+    ObjectSource {
+        file: "ycb_ccby4/003_cracker_box_textured.gltf",
+        name: "cracker_box",
+        z_up: false,
+        licence: "CC BY 4.0, YCB Object and Model Set (003 cracker box)",
+    },
+    ObjectSource {
+        file: "ycb_ccby4/004_sugar_box_textured.obj",
+        name: "sugar_box",
+        z_up: true,
+        licence: "CC BY 4.0, YCB Object and Model Set (004 sugar box)",
+    },
+    ObjectSource {
+        file: "ycb_ccby4/009_gelatin_box_textured.gltf",
+        name: "gelatin_box",
+        z_up: false,
+        licence: "CC BY 4.0, YCB Object and Model Set (009 gelatin box)",
+    },
+];
+
+/// Bring a mesh into the canonical object frame: y up, resting on y = 0, centred in x and z.
+pub fn canonicalize(mut mesh: Mesh, z_up: bool) -> Mesh {
+    if z_up {
+        // (x, y, z) z-up → (x, z, −y) y-up.
+        for v in &mut mesh.vertices {
+            *v = Vec3::new(v.x, v.z, -v.y);
+        }
+    }
+    if let Some((lo, hi)) = mesh.bounds() {
+        let shift = Vec3::new(-(lo.x + hi.x) * 0.5, -lo.y, -(lo.z + hi.z) * 0.5);
+        for v in &mut mesh.vertices {
+            *v += shift;
+        }
+    }
+    mesh
+}
+
+/// `mochi assets objects`: convert the open objects of `from` (`../shared/data/objects`) into
+/// canonical PLY meshes under `out`, with their licences.
+pub fn convert_objects(from: &Path, out: &Path) -> Result<Vec<PathBuf>, DataError> {
+    std::fs::create_dir_all(out).map_err(|e| DataError::io(out, e))?;
+    let mut written = Vec::new();
+    let mut credits = String::from(
+        "# Objects\n\nConverted by `mochi assets objects` from `../shared/data/objects` into the \
+canonical frame (y up, resting on y = 0, centred in x and z), metres.\n\n\
+| file | source | licence |\n|---|---|---|\n",
+    );
+    for o in OBJECTS {
+        let src = from.join(o.file);
+        let mesh = canonicalize(crate::io::mesh::read_mesh(&src, 1.0)?, o.z_up);
+        crate::io::mesh::validate_mesh(&src, &mesh)?;
+        let dest = out.join(format!("{}.ply", o.name));
+        crate::io::mesh_write::write_ply(&dest, &mesh)?;
+        credits.push_str(&format!("| `{}.ply` | `{}` | {} |\n", o.name, o.file, o.licence));
+        written.push(dest);
+    }
+    credits.push_str(
+        "\nPoly Haven assets are CC0 1.0. YCB models are CC BY 4.0: credit \"YCB Object and \
+Model Set\" (Calli et al.); see LICENSE-YCB.txt.\n",
+    );
+    let notice = out.join("CREDITS.md");
+    crate::io::fsutil::write_atomic(&notice, credits.as_bytes())?;
+    written.push(notice);
+    let ycb = from.join("ycb_ccby4/LICENSE.txt");
+    let lic = std::fs::read(&ycb).map_err(|e| DataError::io(&ycb, e))?;
+    let dest = out.join("LICENSE-YCB.txt");
+    crate::io::fsutil::write_atomic(&dest, &lic)?;
+    written.push(dest);
+    Ok(written)
 }

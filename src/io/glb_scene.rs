@@ -1,0 +1,656 @@
+//! Animated scene export: a binary glTF 2.0 (`.glb`) that plays a whole [`Scene`] in Blender or
+//! a browser viewer.
+//!
+//! Layout of the file:
+//! - one root node per person (`<name>`), no transform, whose children are
+//!   - one node per bone of [`KINEMATIC_CHAINS`] (`<name>/<parent>-<child>`), holding a unit
+//!     cylinder (radius 1, from `y = 0` to `y = 1`) animated with translation, rotation and scale
+//!     so that it spans its two joints every frame,
+//!   - one node per body joint (`<name>/<joint>`), a sphere animated with translation,
+//!   - with [`GlbSceneOptions::contacts`], one red sphere per wrist (`<name>/contact_left`,
+//!     `<name>/contact_right`) whose scale is stepped to 0 in frames without contact;
+//! - one `object` node with the object mesh, animated with the object poses.
+//!
+//! All keyframes are at `t / fps`; translation, rotation and bone scale are `LINEAR`, the contact
+//! markers' scale is `STEP` (on/off). Each person has its own base colour.
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use serde_json::{Value, json};
+
+use super::DataError;
+use super::fsutil::write_atomic;
+use crate::scene::{JOINT_NAMES, KINEMATIC_CHAINS, NUM_BODY_JOINTS, Person, Scene, WRISTS};
+
+/// Distinct person colours (sRGB), shared with the contact-sheet renderer. Person `i` gets
+/// `PERSON_COLORS_SRGB[i % len]`.
+pub const PERSON_COLORS_SRGB: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [188, 189, 34],
+    [23, 190, 207],
+];
+
+/// The colour of contact markers (sRGB).
+pub const CONTACT_COLOR_SRGB: [u8; 3] = [220, 30, 30];
+
+/// Options of [`write_scene_glb`].
+#[derive(Clone, Copy, Debug)]
+pub struct GlbSceneOptions<'a> {
+    /// Per person (scene order), per frame: whether the person is in contact with the object.
+    /// A red sphere is shown at the wrist(s) nearest the object in those frames (see
+    /// [`contact_wrists`]). Missing persons or frames count as "no contact".
+    pub contacts: Option<&'a [Vec<bool>]>,
+    /// Radius of the bone cylinders, metres.
+    pub bone_radius: f32,
+    /// Radius of the joint spheres, metres.
+    pub joint_radius: f32,
+    /// Radius of the contact spheres, metres.
+    pub contact_radius: f32,
+}
+
+impl Default for GlbSceneOptions<'_> {
+    fn default() -> Self {
+        GlbSceneOptions {
+            contacts: None,
+            bone_radius: 0.018,
+            joint_radius: 0.028,
+            contact_radius: 0.05,
+        }
+    }
+}
+
+/// The bones of [`KINEMATIC_CHAINS`] as `(parent, child)` joint pairs, chain by chain.
+pub fn bones() -> impl Iterator<Item = (usize, usize)> {
+    KINEMATIC_CHAINS
+        .iter()
+        .flat_map(|chain| chain.windows(2).map(|w| (w[0], w[1])))
+}
+
+/// Which wrists (`[left, right]`) a per-person contact flag of frame `t` is drawn at: the wrist
+/// nearest the object (distance to the object's bounding box, in the object frame), and the other
+/// one too when it is at most 10 cm farther. Both wrists when the scene has no object mesh or
+/// the frame is out of range.
+pub fn contact_wrists(scene: &Scene, person: &Person, t: usize) -> [bool; 2] {
+    let (Some((lo, hi)), Some(pose)) = (scene.mesh.bounds(), scene.object.poses.get(t)) else {
+        return [true, true];
+    };
+    let mut d = [0.0f32; 2];
+    for (k, &w) in WRISTS.iter().enumerate() {
+        let Some(&p) = person.joints.get(t * person.num_joints + w) else {
+            return [true, true];
+        };
+        let q = pose.inverse_transform_point(p);
+        d[k] = (q - q.clamp(lo, hi)).length();
+    }
+    if !(d[0].is_finite() && d[1].is_finite()) {
+        return [true, true];
+    }
+    let near = d[0].min(d[1]);
+    [d[0] <= near + 0.1, d[1] <= near + 0.1]
+}
+
+/// Write `scene` as an animated binary glTF 2.0 (see the module documentation).
+///
+/// Fails on a scene that cannot be animated: no frames, a non-positive `fps`, a person whose
+/// frame count differs from the object's or with fewer than 22 joints, non-finite positions or
+/// poses, or mesh triangles that index missing vertices.
+pub fn write_scene_glb(
+    path: &Path,
+    scene: &Scene,
+    opts: &GlbSceneOptions<'_>,
+) -> Result<(), DataError> {
+    let bytes = encode_scene_glb(scene, opts)
+        .map_err(|e| DataError::invalid(path, e.field, e.frame, e.message))?;
+    write_atomic(path, &bytes)
+}
+
+/// Why a scene could not be encoded.
+#[derive(Debug)]
+pub(crate) struct EncodeError {
+    field: String,
+    frame: Option<usize>,
+    message: String,
+}
+
+fn bad(field: impl Into<String>, frame: Option<usize>, message: impl Into<String>) -> EncodeError {
+    EncodeError {
+        field: field.into(),
+        frame,
+        message: message.into(),
+    }
+}
+
+/// The binary chunk being built, with its buffer views and accessors.
+#[derive(Default)]
+struct Bin {
+    data: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+const FLOAT: u32 = 5126;
+const UNSIGNED_INT: u32 = 5125;
+const ARRAY_BUFFER: u32 = 34962;
+const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+
+impl Bin {
+    /// Append a buffer view of `bytes` (4-byte aligned) and return its index.
+    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        while self.data.len() % 4 != 0 {
+            self.data.push(0);
+        }
+        let mut v = json!({
+            "buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()
+        });
+        if let Some(t) = target {
+            v["target"] = json!(t);
+        }
+        self.data.extend_from_slice(bytes);
+        self.views.push(v);
+        self.views.len() - 1
+    }
+
+    /// Append a float accessor of `N`-component elements (`ty` = `SCALAR`, `VEC3`, `VEC4`),
+    /// with `min`/`max` when `bounds` is set, and return its index.
+    fn floats<const N: usize>(
+        &mut self,
+        items: &[[f32; N]],
+        ty: &str,
+        target: Option<u32>,
+        bounds: bool,
+    ) -> usize {
+        let mut bytes = Vec::with_capacity(4 * N * items.len());
+        for x in items.iter().flatten() {
+            bytes.extend_from_slice(&x.to_le_bytes());
+        }
+        let view = self.view(&bytes, target);
+        let mut a = json!({
+            "bufferView": view, "componentType": FLOAT, "count": items.len(), "type": ty
+        });
+        if bounds && let Some(first) = items.first() {
+            let (lo, hi) = items.iter().fold((*first, *first), |(mut lo, mut hi), v| {
+                for k in 0..N {
+                    lo[k] = lo[k].min(v[k]);
+                    hi[k] = hi[k].max(v[k]);
+                }
+                (lo, hi)
+            });
+            a["min"] = json!(lo.to_vec());
+            a["max"] = json!(hi.to_vec());
+        }
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
+    /// Append a `u32` index accessor and return its index.
+    fn indices(&mut self, items: &[u32]) -> usize {
+        let mut bytes = Vec::with_capacity(4 * items.len());
+        for x in items {
+            bytes.extend_from_slice(&x.to_le_bytes());
+        }
+        let view = self.view(&bytes, Some(ELEMENT_ARRAY_BUFFER));
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": UNSIGNED_INT, "count": items.len(),
+            "type": "SCALAR"
+        }));
+        self.accessors.len() - 1
+    }
+}
+
+/// A triangle mesh with normals, for the built-in shapes.
+struct Shape {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    indices: Vec<u32>,
+}
+
+/// An open cylinder of radius 1 along `+y` from 0 to 1 (the joint spheres cover its ends).
+fn cylinder(sides: u32) -> Shape {
+    let mut s = Shape {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        indices: Vec::new(),
+    };
+    for i in 0..sides {
+        let a = std::f32::consts::TAU * i as f32 / sides as f32;
+        let (sin, cos) = a.sin_cos();
+        for y in [0.0, 1.0] {
+            s.positions.push([cos, y, sin]);
+            s.normals.push([cos, 0.0, sin]);
+        }
+    }
+    for i in 0..sides {
+        let j = (i + 1) % sides;
+        let (a0, a1, b0, b1) = (2 * i, 2 * i + 1, 2 * j, 2 * j + 1);
+        // Counter-clockwise seen from outside.
+        s.indices.extend_from_slice(&[a0, a1, b1, a0, b1, b0]);
+    }
+    s
+}
+
+/// A UV sphere of radius 1.
+fn sphere(rings: u32, segments: u32) -> Shape {
+    let mut s = Shape {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        indices: Vec::new(),
+    };
+    for r in 0..=rings {
+        let phi = std::f32::consts::PI * r as f32 / rings as f32;
+        let (sp, cp) = phi.sin_cos();
+        for k in 0..=segments {
+            let th = std::f32::consts::TAU * k as f32 / segments as f32;
+            let (st, ct) = th.sin_cos();
+            let p = [sp * ct, cp, sp * st];
+            s.positions.push(p);
+            s.normals.push(p);
+        }
+    }
+    let row = segments + 1;
+    for r in 0..rings {
+        for k in 0..segments {
+            let a = r * row + k;
+            let b = a + row;
+            s.indices.extend_from_slice(&[a, a + 1, b, a + 1, b + 1, b]);
+        }
+    }
+    s
+}
+
+/// Add a shape's accessors and return the `attributes`/`indices` of its primitive.
+fn add_shape(bin: &mut Bin, shape: &Shape) -> (Value, usize) {
+    let pos = bin.floats(&shape.positions, "VEC3", Some(ARRAY_BUFFER), true);
+    let nrm = bin.floats(&shape.normals, "VEC3", Some(ARRAY_BUFFER), false);
+    let idx = bin.indices(&shape.indices);
+    (json!({ "POSITION": pos, "NORMAL": nrm }), idx)
+}
+
+/// sRGB (0–255) to a linear glTF `baseColorFactor`.
+fn linear_rgba(c: [u8; 3], scale: f32) -> [f32; 4] {
+    let lin = |v: u8| {
+        let v = v as f32 / 255.0 * scale;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    [lin(c[0]), lin(c[1]), lin(c[2]), 1.0]
+}
+
+/// One animation channel in the making.
+struct Channel {
+    node: usize,
+    path: &'static str,
+    output: usize,
+    step: bool,
+}
+
+/// Make `q` the representative of its rotation nearest `prev` (no sign flips between keys).
+fn continuous(q: Quat, prev: Option<Quat>) -> Quat {
+    let q = q.normalize();
+    match prev {
+        Some(p) if p.dot(q) < 0.0 => -q,
+        _ => q,
+    }
+}
+
+fn check_scene(scene: &Scene) -> Result<usize, EncodeError> {
+    let frames = scene.frames();
+    if frames == 0 {
+        return Err(bad(
+            "object.poses",
+            None,
+            "the scene has no frames to animate",
+        ));
+    }
+    if !(scene.fps.is_finite() && scene.fps > 0.0) {
+        return Err(bad(
+            "fps",
+            None,
+            format!("`fps` must be a positive number, got {}", scene.fps),
+        ));
+    }
+    for (t, pose) in scene.object.poses.iter().enumerate() {
+        if !(pose.rotation.is_finite() && pose.translation.is_finite())
+            || pose.rotation.length_squared() < 1e-12
+        {
+            return Err(bad(
+                "object.poses",
+                Some(t),
+                "the pose is not finite or its rotation is zero",
+            ));
+        }
+    }
+    for (i, p) in scene.persons.iter().enumerate() {
+        let field = || format!("person[{i}] `{}`", p.name);
+        if p.num_joints < NUM_BODY_JOINTS {
+            return Err(bad(
+                field(),
+                None,
+                format!(
+                    "the person has {} joints per frame, at least {NUM_BODY_JOINTS} are needed",
+                    p.num_joints
+                ),
+            ));
+        }
+        if p.joints.len() != frames * p.num_joints {
+            return Err(bad(
+                field(),
+                None,
+                format!(
+                    "the person has {} joint positions, {frames} frames × {} joints were expected",
+                    p.joints.len(),
+                    p.num_joints
+                ),
+            ));
+        }
+        if let Some(k) = p.joints.iter().position(|v| !v.is_finite()) {
+            return Err(bad(
+                field(),
+                Some(k / p.num_joints),
+                format!("joint {} is not finite", k % p.num_joints),
+            ));
+        }
+    }
+    let n = scene.mesh.vertices.len();
+    if let Some(v) = scene.mesh.vertices.iter().position(|v| !v.is_finite()) {
+        return Err(bad("mesh", None, format!("vertex {v} is not finite")));
+    }
+    for (i, f) in scene.mesh.faces.iter().enumerate() {
+        if f.iter().any(|&k| k as usize >= n) {
+            return Err(bad(
+                "mesh",
+                None,
+                format!("triangle {i} refers to vertex {f:?}, but the mesh has {n} vertices"),
+            ));
+        }
+    }
+    Ok(frames)
+}
+
+/// Encode `scene` as GLB bytes (see [`write_scene_glb`]).
+pub(crate) fn encode_scene_glb(
+    scene: &Scene,
+    opts: &GlbSceneOptions<'_>,
+) -> Result<Vec<u8>, EncodeError> {
+    let frames = check_scene(scene)?;
+    let radius = |r: f32, name: &str| {
+        if r.is_finite() && r > 0.0 {
+            Ok(r)
+        } else {
+            Err(bad(
+                format!("options.{name}"),
+                None,
+                format!("must be a positive number, got {r}"),
+            ))
+        }
+    };
+    let bone_r = radius(opts.bone_radius, "bone_radius")?;
+    let joint_r = radius(opts.joint_radius, "joint_radius")?;
+    let contact_r = radius(opts.contact_radius, "contact_radius")?;
+
+    let mut bin = Bin::default();
+    let times: Vec<[f32; 1]> = (0..frames)
+        .map(|t| [(t as f64 / scene.fps) as f32])
+        .collect();
+    let time_acc = bin.floats(&times, "SCALAR", None, true);
+
+    // Materials: per person a bone colour and a darker joint colour, then contact and object.
+    let mut materials = Vec::new();
+    for i in 0..scene.persons.len() {
+        let c = PERSON_COLORS_SRGB[i % PERSON_COLORS_SRGB.len()];
+        for (suffix, scale) in [("bones", 1.0), ("joints", 0.7)] {
+            materials.push(json!({
+                "name": format!("{}_{suffix}", scene.persons[i].name),
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": linear_rgba(c, scale),
+                    "metallicFactor": 0.0, "roughnessFactor": 0.6
+                }
+            }));
+        }
+    }
+    let contact_mat = materials.len();
+    let red = linear_rgba(CONTACT_COLOR_SRGB, 1.0);
+    materials.push(json!({
+        "name": "contact",
+        "pbrMetallicRoughness": {
+            "baseColorFactor": red, "metallicFactor": 0.0, "roughnessFactor": 0.5
+        },
+        "emissiveFactor": [red[0] * 0.5, red[1] * 0.5, red[2] * 0.5]
+    }));
+    let object_mat = materials.len();
+    materials.push(json!({
+        "name": "object",
+        "pbrMetallicRoughness": {
+            "baseColorFactor": [0.45, 0.45, 0.45, 1.0], "metallicFactor": 0.0,
+            "roughnessFactor": 0.8
+        },
+        "doubleSided": true
+    }));
+
+    // Meshes: per person a bone cylinder and a joint sphere; one contact sphere; the object.
+    let (cyl_attr, cyl_idx) = add_shape(&mut bin, &cylinder(10));
+    let (sph_attr, sph_idx) = add_shape(&mut bin, &sphere(6, 10));
+    let mut meshes = Vec::new();
+    let prim = |attr: &Value, idx: usize, mat: usize| json!({ "attributes": attr, "indices": idx, "material": mat, "mode": 4 });
+    for (i, p) in scene.persons.iter().enumerate() {
+        meshes.push(json!({
+            "name": format!("{}_bone", p.name),
+            "primitives": [prim(&cyl_attr, cyl_idx, 2 * i)]
+        }));
+        meshes.push(json!({
+            "name": format!("{}_joint", p.name),
+            "primitives": [prim(&sph_attr, sph_idx, 2 * i + 1)]
+        }));
+    }
+    let contact_mesh = meshes.len();
+    meshes.push(json!({
+        "name": "contact", "primitives": [prim(&sph_attr, sph_idx, contact_mat)]
+    }));
+    let object_mesh = if scene.mesh.vertices.is_empty() || scene.mesh.faces.is_empty() {
+        None
+    } else {
+        let pos: Vec<[f32; 3]> = scene.mesh.vertices.iter().map(|v| v.to_array()).collect();
+        let pos = bin.floats(&pos, "VEC3", Some(ARRAY_BUFFER), true);
+        let idx: Vec<u32> = scene.mesh.faces.iter().flatten().copied().collect();
+        let idx = bin.indices(&idx);
+        meshes.push(json!({
+            "name": "object",
+            "primitives": [{
+                "attributes": { "POSITION": pos }, "indices": idx, "material": object_mat,
+                "mode": 4
+            }]
+        }));
+        Some(meshes.len() - 1)
+    };
+
+    let mut nodes: Vec<Value> = Vec::new();
+    let mut roots = Vec::new();
+    let mut channels: Vec<Channel> = Vec::new();
+    let mut animate = |node: usize, path: &'static str, output: usize, step: bool| {
+        channels.push(Channel {
+            node,
+            path,
+            output,
+            step,
+        });
+    };
+
+    for (i, p) in scene.persons.iter().enumerate() {
+        let root = nodes.len();
+        nodes.push(json!({ "name": p.name }));
+        roots.push(root);
+        let mut children = Vec::new();
+
+        for (a, b) in bones() {
+            let mut tr = Vec::with_capacity(frames);
+            let mut rot = Vec::with_capacity(frames);
+            let mut sc = Vec::with_capacity(frames);
+            let mut q_prev: Option<Quat> = None;
+            for t in 0..frames {
+                let (pa, pb) = (p.joint(t, a), p.joint(t, b));
+                let d = pb - pa;
+                let len = d.length();
+                let q = match (q_prev, len > 1e-6) {
+                    // Parallel transport from the previous frame: no twist, no flips.
+                    (Some(prev), true) => {
+                        let axis = (prev * Vec3::Y).normalize();
+                        Quat::from_rotation_arc(axis, d / len) * prev
+                    }
+                    (Some(prev), false) => prev,
+                    (None, true) => Quat::from_rotation_arc(Vec3::Y, d / len),
+                    (None, false) => Quat::IDENTITY,
+                };
+                let q = continuous(q, q_prev);
+                q_prev = Some(q);
+                tr.push(pa.to_array());
+                rot.push(q.to_array());
+                sc.push([bone_r, len, bone_r]);
+            }
+            let node = nodes.len();
+            nodes.push(json!({
+                "name": format!("{}/{}-{}", p.name, JOINT_NAMES[a], JOINT_NAMES[b]),
+                "mesh": 2 * i,
+                "translation": tr[0], "rotation": rot[0], "scale": sc[0]
+            }));
+            children.push(node);
+            let out = bin.floats(&tr, "VEC3", None, false);
+            animate(node, "translation", out, false);
+            let out = bin.floats(&rot, "VEC4", None, false);
+            animate(node, "rotation", out, false);
+            let out = bin.floats(&sc, "VEC3", None, false);
+            animate(node, "scale", out, false);
+        }
+
+        for (j, name) in JOINT_NAMES.iter().enumerate() {
+            let tr: Vec<[f32; 3]> = (0..frames).map(|t| p.joint(t, j).to_array()).collect();
+            let node = nodes.len();
+            nodes.push(json!({
+                "name": format!("{}/{name}", p.name),
+                "mesh": 2 * i + 1,
+                "translation": tr[0], "scale": [joint_r, joint_r, joint_r]
+            }));
+            children.push(node);
+            let out = bin.floats(&tr, "VEC3", None, false);
+            animate(node, "translation", out, false);
+        }
+
+        if let Some(contacts) = opts.contacts {
+            let flags = contacts.get(i).map(Vec::as_slice).unwrap_or(&[]);
+            let on: Vec<[bool; 2]> = (0..frames)
+                .map(|t| {
+                    if flags.get(t).copied().unwrap_or(false) {
+                        contact_wrists(scene, p, t)
+                    } else {
+                        [false, false]
+                    }
+                })
+                .collect();
+            for (k, (&w, side)) in WRISTS.iter().zip(["left", "right"]).enumerate() {
+                let tr: Vec<[f32; 3]> = (0..frames).map(|t| p.joint(t, w).to_array()).collect();
+                let sc: Vec<[f32; 3]> = on
+                    .iter()
+                    .map(|o| if o[k] { [contact_r; 3] } else { [0.0; 3] })
+                    .collect();
+                let node = nodes.len();
+                nodes.push(json!({
+                    "name": format!("{}/contact_{side}", p.name),
+                    "mesh": contact_mesh,
+                    "translation": tr[0], "scale": sc[0]
+                }));
+                children.push(node);
+                let out = bin.floats(&tr, "VEC3", None, false);
+                animate(node, "translation", out, false);
+                let out = bin.floats(&sc, "VEC3", None, false);
+                animate(node, "scale", out, true);
+            }
+        }
+        nodes[root]["children"] = json!(children);
+    }
+
+    let mut tr = Vec::with_capacity(frames);
+    let mut rot = Vec::with_capacity(frames);
+    let mut q_prev = None;
+    for pose in &scene.object.poses {
+        let q = continuous(pose.rotation, q_prev);
+        q_prev = Some(q);
+        tr.push(pose.translation.to_array());
+        rot.push(q.to_array());
+    }
+    let object = nodes.len();
+    let mut node = json!({ "name": "object", "translation": tr[0], "rotation": rot[0] });
+    if let Some(m) = object_mesh {
+        node["mesh"] = json!(m);
+    }
+    nodes.push(node);
+    roots.push(object);
+    let out = bin.floats(&tr, "VEC3", None, false);
+    animate(object, "translation", out, false);
+    let out = bin.floats(&rot, "VEC4", None, false);
+    animate(object, "rotation", out, false);
+
+    let samplers: Vec<Value> = channels
+        .iter()
+        .map(|c| {
+            json!({
+                "input": time_acc, "output": c.output,
+                "interpolation": if c.step { "STEP" } else { "LINEAR" }
+            })
+        })
+        .collect();
+    let anim_channels: Vec<Value> = channels
+        .iter()
+        .enumerate()
+        .map(|(k, c)| json!({ "sampler": k, "target": { "node": c.node, "path": c.path } }))
+        .collect();
+
+    let doc = json!({
+        "asset": { "version": "2.0", "generator": "mochi" },
+        "scene": 0,
+        "scenes": [{ "name": "scene", "nodes": roots }],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "animations": [{ "name": "motion", "samplers": samplers, "channels": anim_channels }],
+        "buffers": [{ "byteLength": bin.data.len() }],
+        "bufferViews": bin.views,
+        "accessors": bin.accessors,
+    });
+    glb_container(&doc, bin.data).map_err(|m| bad("scene", None, m))
+}
+
+/// Frame a glTF JSON document and its binary buffer as a GLB 2.0 file (header, `JSON` chunk
+/// padded with spaces, `BIN` chunk padded with zeros).
+pub(crate) fn glb_container(doc: &Value, mut bin: Vec<u8>) -> Result<Vec<u8>, String> {
+    let mut json = serde_json::to_vec(doc).map_err(|e| e.to_string())?;
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let total = u32::try_from(total).map_err(|_| "the scene is too large for a GLB (4 GiB)")?;
+    let mut out = Vec::with_capacity(total as usize);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&total.to_le_bytes());
+    for (chunk, kind) in [(&json, b"JSON"), (&bin, b"BIN\0")] {
+        // Both lengths are below `total`, which fits u32.
+        out.extend_from_slice(&(chunk.len() as u32).to_le_bytes());
+        out.extend_from_slice(kind);
+        out.extend_from_slice(chunk);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+#[path = "glb_scene_tests.rs"]
+pub(crate) mod tests;
