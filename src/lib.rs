@@ -20,5 +20,6 @@ pub mod graph;
 pub mod io;
 pub mod metrics;
 pub mod motion;
+pub mod plot;
 pub mod scene;
 pub mod steps;

@@ -19,8 +19,8 @@
 //! - otherwise (open, non-manifold, inconsistently oriented or with near-duplicate vertices): the
 //!   **generalised winding number** `w(p) = Σ Ω_f(p) / 4π` (Jacobson et al. 2013, solid angle `Ω_f`
 //!   of each face seen from `p`), inside iff `|w| ≥ 0.5`. It degrades gracefully with holes and
-//!   ignores the global orientation, but costs `O(faces)` per query (the SDF bake of SPEC §5
-//!   amortises it).
+//!   ignores the global orientation, but costs `O(faces)` per query inside the bounding box
+//!   (points outside it are outside; the SDF bake of SPEC §5 amortises the rest).
 
 use std::collections::HashMap;
 
@@ -249,7 +249,13 @@ impl MeshQuery {
         total / (4.0 * std::f64::consts::PI)
     }
 
+    /// Fallback inside test; a point outside the bounding box is outside (a separating plane
+    /// keeps the total solid angle below 2π), which skips the `O(faces)` sum.
     fn winding_inside(&self, p: Vec3) -> bool {
+        let aabb = self.trimesh.local_aabb();
+        if p.cmplt(aabb.mins).any() || p.cmpgt(aabb.maxs).any() {
+            return false;
+        }
         self.winding_number(p).abs() >= 0.5
     }
 }

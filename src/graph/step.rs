@@ -152,6 +152,11 @@ impl Inputs<'_> {
             .ok_or_else(|| StepError::internal(format!("input file `{slot}` is not connected")))
     }
 
+    /// The file connected to optional `slot`, if any.
+    pub fn optional_file(&self, slot: &str) -> Option<&FileInput> {
+        self.files.get(slot)
+    }
+
     /// The single upstream value connected to `slot`.
     pub fn value<T: Any + Send + Sync>(&self, slot: &str) -> Result<&T, StepError> {
         self.optional::<T>(slot)?

@@ -142,7 +142,7 @@ const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 impl Bin {
     /// Append a buffer view of `bytes` (4-byte aligned) and return its index.
     fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         let mut v = json!({
@@ -630,10 +630,10 @@ pub(crate) fn encode_scene_glb(
 /// padded with spaces, `BIN` chunk padded with zeros).
 pub(crate) fn glb_container(doc: &Value, mut bin: Vec<u8>) -> Result<Vec<u8>, String> {
     let mut json = serde_json::to_vec(doc).map_err(|e| e.to_string())?;
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();

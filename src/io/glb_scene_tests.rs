@@ -162,8 +162,8 @@ fn glb_reads_back_with_expected_structure() {
             let pos = prim.get(&gltf::Semantic::Positions).expect("positions");
             assert!(
                 pos.min().is_some() && pos.max().is_some(),
-                "{:?}",
-                mesh.name()
+                "mesh {}",
+                mesh.index()
             );
             assert!(prim.material().index().is_some());
         }
@@ -182,6 +182,17 @@ fn trs_at(
     node: usize,
     k: usize,
 ) -> Mat4 {
+    let (s, r, t) = keys_at(anim, buffers, node, k);
+    Mat4::from_scale_rotation_translation(s, r, t)
+}
+
+/// The animated scale, rotation (as stored) and translation of `node` at keyframe `k`.
+fn keys_at(
+    anim: &gltf::Animation<'_>,
+    buffers: &[gltf::buffer::Data],
+    node: usize,
+    k: usize,
+) -> (Vec3, Quat, Vec3) {
     use gltf::animation::util::ReadOutputs;
     let (mut t, mut r, mut s) = (Vec3::ZERO, Quat::IDENTITY, Vec3::ONE);
     for ch in anim
@@ -198,7 +209,7 @@ fn trs_at(
             ReadOutputs::MorphTargetWeights(_) => panic!("no morph targets"),
         }
     }
-    Mat4::from_scale_rotation_translation(s, r, t)
+    (s, r, t)
 }
 
 #[test]
@@ -234,7 +245,7 @@ fn bones_follow_their_joints_every_frame() {
                 let tip = m.transform_point3(Vec3::Y);
                 assert!((base - p.joint(t, a)).length() < 1e-5, "{name} frame {t}");
                 assert!((tip - p.joint(t, b)).length() < 1e-5, "{name} frame {t}");
-                let (_, r, _) = m.to_scale_rotation_translation();
+                let (_, r, _) = keys_at(&anim, &buffers, node.index(), t);
                 if let Some(q) = prev {
                     assert!(q.dot(r) > 0.0, "{name} frame {t}: quaternion sign flip");
                 }

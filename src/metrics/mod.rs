@@ -1,4 +1,7 @@
 //! Evaluation metrics (SPEC §7) and the metrics table writer.
 
+pub mod collision;
+pub mod contact;
 pub mod motion;
+pub mod pose;
 pub mod table;

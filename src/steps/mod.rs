@@ -1,5 +1,6 @@
 //! Pipeline steps: one file per step, each registered in [`registry`].
 
+pub mod compose;
 pub mod load;
 pub mod metrics;
 pub mod preprocess;
@@ -10,6 +11,7 @@ use crate::graph::Registry;
 pub fn registry() -> Registry {
     Registry::new()
         .with::<load::Load>()
+        .with::<compose::Compose>()
         .with::<preprocess::Preprocess>()
         .with::<metrics::Metrics>()
 }

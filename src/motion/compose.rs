@@ -1,0 +1,623 @@
+//! The scene composer: ground-truth multi-person carry and handover scenes from real
+//! single-person clips (SPEC §9).
+//!
+//! Every carrier gets a *slot*: where its pelvis stands relative to the object (object frame,
+//! carriers walk along +z) and where each grasping hand holds the object. The object follows the
+//! carriers in contact (the mean of their slot-predicted centres, smoothed); before the first and
+//! after the last contact it rests where it was (on an unseen support at hand height). Arms are
+//! placed on the object by two-bone IK — wrists 5 mm outside the surface, bone lengths kept —
+//! with a 1 s blend into and out of each grasp (pre- and post-contact), so the contact phases are
+//! known exactly.
+//!
+//! Layouts:
+//! - `side-by-side`: two persons left and right of the object, one (near) hand each;
+//! - `front-back`: one person in front, one behind, both hands each;
+//! - `handover`: A carries alone (near hand), B joins, both hold for 0.5 s, A lets go and B
+//!   carries on;
+//! - `group`: 3 or 4 persons along the two long sides of a large object (a table).
+//!
+//! Side partners replay the same clip left–right mirrored, so they walk in step.
+
+use crate::geom::mesh_query::MeshQuery;
+use crate::motion::ik::two_bone;
+use crate::scene::{Mesh, NUM_BODY_JOINTS, ObjectTrack, Person, Pose, Scene};
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+
+/// Which scene to compose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Layout {
+    /// Two persons left and right of the object.
+    SideBySide,
+    /// One person in front of the object, one behind it.
+    FrontBack,
+    /// One person carries, a second one takes the object over.
+    Handover,
+    /// Three or four persons along the long sides.
+    Group,
+}
+
+/// Composer parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ComposeParams {
+    /// The layout.
+    pub layout: Layout,
+    /// Persons of a `group` layout (3 or 4).
+    pub persons: usize,
+    /// Clear space between a carrier's pelvis and the object's side, metres.
+    pub gap: f32,
+    /// Random jitter of each grasp point along the object's surface, metres (seeded).
+    pub grasp_jitter: f32,
+    /// Keep at most this many frames.
+    pub max_frames: Option<usize>,
+}
+
+impl Default for ComposeParams {
+    fn default() -> Self {
+        ComposeParams {
+            layout: Layout::SideBySide,
+            persons: 4,
+            gap: 0.22,
+            grasp_jitter: 0.03,
+            max_frames: None,
+        }
+    }
+}
+
+/// A composed scene with its exact contact labels.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GroundTruth {
+    /// The scene.
+    pub scene: Scene,
+    /// Contact per person, per hand (0 left, 1 right), per frame.
+    pub contact: Vec<[Vec<bool>; 2]>,
+}
+
+/// Why a scene cannot be composed.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ComposeError {
+    /// A clip is too short.
+    #[error("clip `{name}` has {frames} frames; composing needs at least {needed} (2 s)")]
+    TooShort {
+        /// The clip.
+        name: String,
+        /// Its frames.
+        frames: usize,
+        /// Frames needed.
+        needed: usize,
+    },
+    /// Not enough clips for the layout.
+    #[error("layout `{layout:?}` needs {needed} clips, got {got}")]
+    Clips {
+        /// The layout.
+        layout: Layout,
+        /// Clips needed.
+        needed: usize,
+        /// Clips given.
+        got: usize,
+    },
+    /// The object does not suit the layout.
+    #[error("object: {0}")]
+    Object(String),
+    /// Parameters out of range.
+    #[error("`{key}`: {message}")]
+    Param {
+        /// The key.
+        key: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+const LEFT: usize = 0;
+const RIGHT: usize = 1;
+/// (shoulder, elbow, wrist) per hand.
+const ARMS: [[usize; 3]; 2] = [[16, 18, 20], [17, 19, 21]];
+/// Left/right joint pairs swapped by mirroring.
+const MIRROR_PAIRS: [(usize, usize); 8] = [
+    (1, 2),
+    (4, 5),
+    (7, 8),
+    (10, 11),
+    (13, 14),
+    (16, 17),
+    (18, 19),
+    (20, 21),
+];
+
+/// One carrier.
+struct Slot {
+    clip: usize,
+    mirror: bool,
+    /// Pelvis position relative to the object centre (object frame, x and z used).
+    offset: Vec3,
+    /// Grasp points (object frame) per hand.
+    grasp: [Option<Vec3>; 2],
+    /// Frames in contact.
+    contact: Range<usize>,
+    /// Frame shift of the clip (the clip's frame `t - shift` plays at scene frame `t`).
+    shift: isize,
+}
+
+/// Compose a ground-truth scene from clips (22 joints, metres, y up, feet on the ground).
+///
+/// `clips`: one clip for the carry layouts, two for `handover` (A, then B who takes over).
+pub fn compose(
+    clips: &[Person],
+    fps: f64,
+    mesh: &Mesh,
+    p: &ComposeParams,
+    seed: u64,
+) -> Result<GroundTruth, ComposeError> {
+    let needed_clips = if p.layout == Layout::Handover { 2 } else { 1 };
+    if clips.len() < needed_clips {
+        return Err(ComposeError::Clips {
+            layout: p.layout,
+            needed: needed_clips,
+            got: clips.len(),
+        });
+    }
+    if p.layout == Layout::Group && !(3..=4).contains(&p.persons) {
+        return Err(ComposeError::Param {
+            key: "persons",
+            message: format!("a group has 3 or 4 persons, not {}", p.persons),
+        });
+    }
+    let min_frames = (2.0 * fps).round() as usize;
+    let mut norm: Vec<Person> = Vec::new();
+    for c in &clips[..needed_clips] {
+        if c.frames() < min_frames || c.num_joints != NUM_BODY_JOINTS {
+            return Err(ComposeError::TooShort {
+                name: c.name.clone(),
+                frames: c.frames(),
+                needed: min_frames,
+            });
+        }
+        norm.push(normalize(c, fps));
+    }
+    let mut frames = norm[0].frames();
+    if let Some(m) = p.max_frames {
+        frames = frames.min(m.max(min_frames));
+    }
+    let query = MeshQuery::new(mesh).map_err(|e| ComposeError::Object(e.to_string()))?;
+    let (lo, hi) = query.bounds();
+    let size = hi - lo;
+    if size.max_element() > 3.0 {
+        return Err(ComposeError::Object(format!(
+            "{size} m is too large to carry"
+        )));
+    }
+    let mut rng = SplitMix(seed ^ 0x6d6f_6368_6900_0001);
+    let slots = layout_slots(p, &norm, frames, fps, lo, hi, &mut rng)?;
+
+    // Carriers' bodies before IK.
+    let mut bodies: Vec<Vec<Vec3>> = slots
+        .iter()
+        .map(|s| place(&norm[s.clip], s, frames))
+        .collect();
+    let arm_len = |b: &[Vec3], h: usize| {
+        let [s, e, w] = ARMS[h];
+        (b[e] - b[s]).length() + (b[w] - b[e]).length()
+    };
+    // Object path: mean of the slot-predicted centres of the carriers in contact.
+    let first = slots.iter().map(|s| s.contact.start).min().unwrap_or(0);
+    let last = slots.iter().map(|s| s.contact.end).max().unwrap_or(frames);
+    // Horizontal path: mean slot-predicted centre of the carriers in contact, smoothed.
+    let frame_of =
+        |body: &[Vec3], t: usize| body[t * NUM_BODY_JOINTS..(t + 1) * NUM_BODY_JOINTS].to_vec();
+    let clamp_t = |t: usize| t.clamp(first, last.saturating_sub(1));
+    let mut centre: Vec<Vec3> = (0..frames)
+        .map(|t| {
+            let tt = clamp_t(t);
+            let (mut sum, mut n) = (Vec3::ZERO, 0.0f32);
+            for (s, body) in slots.iter().zip(&bodies) {
+                if s.contact.contains(&tt) {
+                    let f0 = body[tt * NUM_BODY_JOINTS];
+                    sum += Vec3::new(f0.x - s.offset.x, 0.0, f0.z - s.offset.z);
+                    n += 1.0;
+                }
+            }
+            sum / n.max(1.0)
+        })
+        .collect();
+    centre = smooth(&centre, 0.15 * fps as f32);
+    // Height: arms hanging (0.78 of the arm's length below the shoulder) where the grasp
+    // allows, never lower than a comfortable reach (0.95 of the arm) from each shoulder.
+    let mut preferred = vec![0.0f32; frames];
+    let mut lowest = vec![f32::NEG_INFINITY; frames];
+    for t in 0..frames {
+        let tt = clamp_t(t);
+        let mut pref = f32::INFINITY;
+        for (s, body) in slots.iter().zip(&bodies) {
+            if !s.contact.contains(&tt) {
+                continue;
+            }
+            let f = frame_of(body, tt);
+            for (h, g) in s.grasp.iter().enumerate() {
+                let Some(g) = g else { continue };
+                let shoulder = f[ARMS[h][0]];
+                let len = arm_len(&f, h);
+                pref = pref.min(shoulder.y - 0.78 * len - g.y);
+                let target = centre[t] + Vec3::new(g.x, 0.0, g.z);
+                let horiz = Vec3::new(target.x - shoulder.x, 0.0, target.z - shoulder.z).length();
+                let reach = 0.95 * len;
+                let drop = (reach * reach - horiz * horiz).max(0.0025).sqrt();
+                lowest[t] = lowest[t].max(shoulder.y - drop - g.y);
+            }
+        }
+        preferred[t] = if pref.is_finite() { pref } else { 0.0 };
+    }
+    let raw: Vec<Vec3> = (0..frames)
+        .map(|t| Vec3::new(0.0, preferred[t].max(lowest[t]), 0.0))
+        .collect();
+    let smooth_y = smooth(&raw, 0.15 * fps as f32);
+    let lift = (0..frames)
+        .map(|t| lowest[t] - smooth_y[t].y)
+        .fold(0.0f32, f32::max);
+    for (t, c) in centre.iter_mut().enumerate() {
+        c.y = (smooth_y[t].y + lift).max(0.0);
+    }
+    let poses: Vec<Pose> = centre
+        .iter()
+        .map(|c| Pose {
+            rotation: Quat::IDENTITY,
+            translation: *c,
+        })
+        .collect();
+
+    // Arms onto the grasp points.
+    let ramp = fps.round() as usize;
+    let mut contact = Vec::new();
+    for (s, body) in slots.iter().zip(bodies.iter_mut()) {
+        let mut labels = [vec![false; frames], vec![false; frames]];
+        for (h, grasp) in s.grasp.iter().enumerate() {
+            let Some(g) = grasp else { continue };
+            let g = surface_target(&query, *g);
+            for t in 0..frames {
+                let w = blend_weight(t, &s.contact, ramp);
+                if w <= 0.0 {
+                    continue;
+                }
+                labels[h][t] = s.contact.contains(&t);
+                let f = &mut body[t * NUM_BODY_JOINTS..(t + 1) * NUM_BODY_JOINTS];
+                let [js, je, jw] = ARMS[h];
+                let target = f[jw].lerp(poses[t].transform_point(g), w);
+                let (e, wr) = two_bone(f[js], f[je], f[jw], target);
+                f[je] = e;
+                f[jw] = wr;
+            }
+        }
+        contact.push(labels);
+    }
+    let persons = bodies
+        .into_iter()
+        .enumerate()
+        .map(|(i, joints)| Person {
+            name: ["a", "b", "c", "d"]
+                .get(i)
+                .map_or_else(|| format!("p{i}"), |s| s.to_string()),
+            num_joints: NUM_BODY_JOINTS,
+            joints,
+            rotations: None,
+        })
+        .collect();
+    Ok(GroundTruth {
+        scene: Scene {
+            fps,
+            persons,
+            object: ObjectTrack { poses },
+            mesh: mesh.clone(),
+            repaired_frames: Vec::new(),
+        },
+        contact,
+    })
+}
+
+/// Grasp weight of frame `t`: 1 in contact, a smoothstep over `ramp` frames before and after.
+fn blend_weight(t: usize, contact: &Range<usize>, ramp: usize) -> f32 {
+    let ramp = ramp.max(1) as f32;
+    let x = if contact.contains(&t) {
+        return 1.0;
+    } else if t < contact.start {
+        1.0 - (contact.start - t) as f32 / ramp
+    } else {
+        1.0 - (t + 1 - contact.end) as f32 / ramp
+    };
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// A point 5 mm outside the surface next to `g` (object frame).
+fn surface_target(q: &MeshQuery, g: Vec3) -> Vec3 {
+    let c = q.closest_point(g);
+    let out = g - c;
+    let n = if q.contains(g) { -out } else { out };
+    c + n.try_normalize().unwrap_or(Vec3::Y) * 0.005
+}
+
+fn layout_slots(
+    p: &ComposeParams,
+    clips: &[Person],
+    frames: usize,
+    fps: f64,
+    lo: Vec3,
+    hi: Vec3,
+    rng: &mut SplitMix,
+) -> Result<Vec<Slot>, ComposeError> {
+    let (moving_start, moving_end) = moving_span(&clips[0], fps, frames);
+    let margin = (0.3 * fps).round() as usize;
+    let contact = moving_start.saturating_sub(margin)..(moving_end + margin).min(frames);
+    let top = hi.y - 0.03;
+    let mut jit = || (rng.unit() * 2.0 - 1.0) * p.grasp_jitter;
+    let side = |x_face: f32, z: f32, hand: usize, jz: f32| {
+        let mut g = [None, None];
+        g[hand] = Some(Vec3::new(x_face, top, z + jz));
+        g
+    };
+    let half = 0.5 * (hi.x - lo.x);
+    if half > 0.8 && p.layout != Layout::Group {
+        return Err(ComposeError::Object(format!(
+            "{:.2} m wide: too wide for two carriers side by side (use `group`)",
+            hi.x - lo.x
+        )));
+    }
+    Ok(match p.layout {
+        Layout::SideBySide => vec![
+            Slot {
+                clip: 0,
+                mirror: false,
+                offset: Vec3::new(lo.x - p.gap, 0.0, 0.0),
+                grasp: side(lo.x, 0.0, LEFT, jit()),
+                contact: contact.clone(),
+                shift: 0,
+            },
+            Slot {
+                clip: 0,
+                mirror: true,
+                offset: Vec3::new(hi.x + p.gap, 0.0, 0.0),
+                grasp: side(hi.x, 0.0, RIGHT, jit()),
+                contact,
+                shift: 0,
+            },
+        ],
+        Layout::FrontBack => {
+            let xh = (half - 0.03).clamp(0.05, 0.18);
+            let y = top.min(lo.y + 0.5 * (hi.y - lo.y));
+            vec![
+                Slot {
+                    clip: 0,
+                    mirror: false,
+                    offset: Vec3::new(0.0, 0.0, hi.z + 0.55 * p.gap),
+                    grasp: [
+                        Some(Vec3::new(xh + jit(), y, hi.z)),
+                        Some(Vec3::new(-xh + jit(), y, hi.z)),
+                    ],
+                    contact: contact.clone(),
+                    shift: 0,
+                },
+                Slot {
+                    clip: 0,
+                    mirror: true,
+                    offset: Vec3::new(0.0, 0.0, lo.z - 0.7 * p.gap),
+                    grasp: [
+                        Some(Vec3::new(xh + jit(), y, lo.z)),
+                        Some(Vec3::new(-xh + jit(), y, lo.z)),
+                    ],
+                    contact,
+                    shift: 0,
+                },
+            ]
+        }
+        Layout::Group => {
+            let left = p.persons.div_ceil(2);
+            let right = p.persons - left;
+            let zs = |n: usize| -> Vec<f32> {
+                let (a, b) = (lo.z + 0.3, hi.z - 0.3);
+                (0..n)
+                    .map(|k| {
+                        if n == 1 || b <= a {
+                            0.5 * (lo.z + hi.z)
+                        } else {
+                            a + (b - a) * k as f32 / (n - 1) as f32
+                        }
+                    })
+                    .collect()
+            };
+            let mut v = Vec::new();
+            for z in zs(left) {
+                v.push(Slot {
+                    clip: 0,
+                    mirror: false,
+                    offset: Vec3::new(lo.x - p.gap, 0.0, z),
+                    grasp: side(lo.x, z, LEFT, jit()),
+                    contact: contact.clone(),
+                    shift: 0,
+                });
+            }
+            for z in zs(right) {
+                v.push(Slot {
+                    clip: 0,
+                    mirror: true,
+                    offset: Vec3::new(hi.x + p.gap, 0.0, z),
+                    grasp: side(hi.x, z, RIGHT, jit()),
+                    contact: contact.clone(),
+                    shift: 0,
+                });
+            }
+            v
+        }
+        Layout::Handover => {
+            // A carries from the start of its walk; B joins at 55 % of it, both hold 0.5 s.
+            let span = contact.end.saturating_sub(contact.start);
+            let t1 = contact.start + span * 55 / 100;
+            let t2 = (t1 + (0.5 * fps).round() as usize).min(frames - 1);
+            // B's clip starts walking so that it is in step with A at t1.
+            let (b_start, _) = moving_span(&clips[1], fps, clips[1].frames());
+            let shift = moving_start as isize - b_start as isize;
+            vec![
+                Slot {
+                    clip: 0,
+                    mirror: false,
+                    offset: Vec3::new(lo.x - p.gap, 0.0, 0.0),
+                    grasp: side(lo.x, 0.0, LEFT, jit()),
+                    contact: contact.start..t2,
+                    shift: 0,
+                },
+                Slot {
+                    clip: 1,
+                    mirror: true,
+                    offset: Vec3::new(hi.x + p.gap, 0.0, 0.0),
+                    grasp: side(hi.x, 0.0, RIGHT, jit()),
+                    contact: t1..frames,
+                    shift,
+                },
+            ]
+        }
+    })
+}
+
+/// The span (first, last exclusive) in which the pelvis moves faster than 0.2 m/s, cut to the
+/// longest run of frames facing within 35° of +z (a carrier who turns around lets go).
+fn moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
+    let (s, e) = raw_moving_span(c, fps, frames);
+    let facing_ok: Vec<bool> = (0..frames.min(c.frames()))
+        .map(|t| {
+            let across = c.joint(t, 1) - c.joint(t, 2);
+            let fwd = across.cross(Vec3::Y);
+            let fwd = Vec3::new(fwd.x, 0.0, fwd.z).normalize_or_zero();
+            fwd.z > 35f32.to_radians().cos()
+        })
+        .collect();
+    let mut best = (s, s);
+    let mut t = s;
+    while t < e {
+        if facing_ok[t] {
+            let start = t;
+            while t < e && facing_ok[t] {
+                t += 1;
+            }
+            if t - start > best.1 - best.0 {
+                best = (start, t);
+            }
+        } else {
+            t += 1;
+        }
+    }
+    if best.1 > best.0 { best } else { (s, e) }
+}
+
+fn raw_moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
+    let n = frames.min(c.frames());
+    let speed = |t: usize| {
+        let d = c.joint(t + 1, 0) - c.joint(t, 0);
+        (d.x * d.x + d.z * d.z).sqrt() * fps as f32
+    };
+    let moving: Vec<bool> = (0..n.saturating_sub(1)).map(|t| speed(t) > 0.2).collect();
+    let start = moving.iter().position(|m| *m).unwrap_or(0);
+    let end = moving.iter().rposition(|m| *m).map_or(n, |e| e + 2).min(n);
+    (start, end.max(start + 1))
+}
+
+/// Rotate a clip so it walks along +z, start its pelvis at the origin (x, z), and remove its
+/// slow lateral drift (the gait's sway is kept).
+fn normalize(c: &Person, fps: f64) -> Person {
+    let t = c.frames();
+    let root: Vec<Vec3> = (0..t).map(|i| c.joint(i, 0)).collect();
+    let mut d = root[t - 1] - root[0];
+    d.y = 0.0;
+    let yaw = if d.length() > 0.3 {
+        Quat::from_rotation_arc(d.normalize(), Vec3::Z)
+    } else {
+        Quat::IDENTITY
+    };
+    let start = Vec3::new(root[0].x, 0.0, root[0].z);
+    let mut joints: Vec<Vec3> = c.joints.iter().map(|p| yaw * (*p - start)).collect();
+    let lateral: Vec<Vec3> = (0..t)
+        .map(|i| Vec3::new(joints[i * c.num_joints].x, 0.0, 0.0))
+        .collect();
+    let drift = smooth(&lateral, 0.75 * fps as f32);
+    for i in 0..t {
+        for j in 0..c.num_joints {
+            joints[i * c.num_joints + j].x -= drift[i].x;
+        }
+    }
+    Person {
+        name: c.name.clone(),
+        num_joints: c.num_joints,
+        joints,
+        rotations: None,
+    }
+}
+
+/// A clip placed in a slot: mirrored if asked, time-shifted (held at the ends), its pelvis at
+/// the slot offset at the clip's first frame.
+fn place(c: &Person, s: &Slot, frames: usize) -> Vec<Vec3> {
+    let n = c.frames() as isize;
+    let mut out = Vec::with_capacity(frames * NUM_BODY_JOINTS);
+    for t in 0..frames {
+        let src = (t as isize - s.shift).clamp(0, n - 1) as usize;
+        let f = c.frame(src);
+        let mut frame: Vec<Vec3> = f.to_vec();
+        if s.mirror {
+            for p in &mut frame {
+                p.x = -p.x;
+            }
+            for (a, b) in MIRROR_PAIRS {
+                frame.swap(a, b);
+            }
+        }
+        out.extend(
+            frame
+                .into_iter()
+                .map(|p| p + Vec3::new(s.offset.x, 0.0, s.offset.z)),
+        );
+    }
+    out
+}
+
+/// Gaussian smoothing along time with standard deviation `sigma` frames (edges renormalised).
+fn smooth(xs: &[Vec3], sigma: f32) -> Vec<Vec3> {
+    if sigma <= 0.0 || xs.len() < 3 {
+        return xs.to_vec();
+    }
+    let r = (3.0 * sigma).ceil() as isize;
+    let w: Vec<f32> = (-r..=r)
+        .map(|k| (-0.5 * (k as f32 / sigma).powi(2)).exp())
+        .collect();
+    let n = xs.len() as isize;
+    (0..n)
+        .map(|i| {
+            let (mut s, mut ws) = (Vec3::ZERO, 0.0);
+            for k in -r..=r {
+                let j = i + k;
+                if (0..n).contains(&j) {
+                    let wk = w[(k + r) as usize];
+                    s += xs[j as usize] * wk;
+                    ws += wk;
+                }
+            }
+            s / ws
+        })
+        .collect()
+}
+
+/// A small deterministic generator for grasp jitter.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn unit(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        (z >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+#[cfg(test)]
+#[path = "compose_tests.rs"]
+mod tests;

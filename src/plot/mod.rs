@@ -1,0 +1,16 @@
+//! Pictures of scenes: a software-rasterised contact sheet (rows = scenes, columns = sampled
+//! frames × orthographic views) written as PNG. No GPU, no extra crates.
+//!
+//! - [`raster`]: the RGB image, anti-aliased lines and discs, PNG encoding.
+//! - [`font`]: a built-in 5×7 bitmap font.
+//! - [`sheet`]: the contact-sheet layout and drawing.
+
+pub mod font;
+pub mod raster;
+pub mod sheet;
+
+pub use raster::{Rect, Rgb, RgbImage, encode_png, write_png};
+pub use sheet::{SheetOptions, SheetRow, View, person_color, render_contact_sheet, sample_frames};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,183 @@
+//! `compose`: a ground-truth multi-person scene from real clips (see [`crate::motion::compose`]).
+//!
+//! - Inputs: `clip-a` (file, `.npy` `(T,22,3)`), `clip-b` (optional file, the second clip of a
+//!   handover), `mesh` (optional file; without it `shape` builds a procedural object).
+//! - Output: [`GroundTruth`] (the scene and its exact per-hand contact labels).
+//! - Params: [`ComposeStepParams`]: the layout parameters, `clip-fps`, `shape`, `mesh-scale`.
+//! - Key parts: the clips' and mesh's digests, params, derived seed (grasp jitter), `VERSION`.
+//! - Export: the scene (`scene.toml` + arrays + mesh) and `contact.json`.
+//!
+//! Versions: 1 — first version.
+
+use crate::geom::shapes::Shape;
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::motion::compose::{ComposeParams, GroundTruth, Layout, compose};
+use crate::scene::Person;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The `compose` step.
+pub struct Compose;
+
+/// Parameters of [`Compose`]: the layout's ([`ComposeParams`], same keys and defaults) and
+/// the inputs' (`clip-fps`, `shape`, `mesh-scale`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ComposeStepParams {
+    /// [`ComposeParams::layout`].
+    pub layout: Layout,
+    /// [`ComposeParams::persons`].
+    #[serde(default = "four")]
+    pub persons: usize,
+    /// [`ComposeParams::gap`].
+    #[serde(default = "gap")]
+    pub gap: f32,
+    /// [`ComposeParams::grasp_jitter`].
+    #[serde(default = "jitter")]
+    pub grasp_jitter: f32,
+    /// [`ComposeParams::max_frames`].
+    #[serde(default)]
+    pub max_frames: Option<usize>,
+    /// Frame rate of the clip files (the scene keeps it).
+    #[serde(default = "default_fps")]
+    pub clip_fps: f64,
+    /// The procedural object used when no `mesh` file is connected.
+    #[serde(default)]
+    pub shape: Option<Shape>,
+    /// Scale applied to the `mesh` file.
+    #[serde(default = "one")]
+    pub mesh_scale: f32,
+}
+
+impl ComposeStepParams {
+    fn layout_params(&self) -> ComposeParams {
+        let ComposeStepParams {
+            layout,
+            persons,
+            gap,
+            grasp_jitter,
+            max_frames,
+            ..
+        } = self;
+        ComposeParams {
+            layout: *layout,
+            persons: *persons,
+            gap: *gap,
+            grasp_jitter: *grasp_jitter,
+            max_frames: *max_frames,
+        }
+    }
+}
+
+fn four() -> usize {
+    ComposeParams::default().persons
+}
+fn gap() -> f32 {
+    ComposeParams::default().gap
+}
+fn jitter() -> f32 {
+    ComposeParams::default().grasp_jitter
+}
+fn default_fps() -> f64 {
+    30.0
+}
+fn one() -> f32 {
+    1.0
+}
+
+/// Read a `(T,22,3)` clip.
+pub fn read_clip(path: &Path, name: &str) -> Result<Person, crate::io::DataError> {
+    let (shape, data) = crate::io::npy::read_npy_f32(path)?;
+    let p = crate::io::validate::person_from_array(path, "joints", name, &shape, &data)?;
+    crate::io::validate::validate_person(path, "joints", &p)?;
+    Ok(p)
+}
+
+impl Step for Compose {
+    const NAME: &'static str = "compose";
+    const VERSION: u32 = 1;
+    const USES_SEED: bool = true;
+    type Params = ComposeStepParams;
+    type Output = GroundTruth;
+
+    fn slots() -> Vec<Slot> {
+        vec![
+            Slot::file("clip-a"),
+            Slot::file("clip-b").optional(),
+            Slot::file("mesh").optional(),
+        ]
+    }
+
+    fn validate(p: &ComposeStepParams) -> Result<(), (String, String)> {
+        if !(p.clip_fps.is_finite() && p.clip_fps >= 1.0) {
+            return Err((
+                "clip-fps".into(),
+                format!("{} is not a frame rate", p.clip_fps),
+            ));
+        }
+        if let Some(s) = &p.shape {
+            s.check().map_err(|m| ("shape".into(), m))?;
+        }
+        if !(p.mesh_scale.is_finite() && p.mesh_scale > 0.0) {
+            return Err(("mesh-scale".into(), "must be positive".into()));
+        }
+        Ok(())
+    }
+
+    fn run(ctx: &Ctx, p: &ComposeStepParams, inputs: &Inputs) -> Result<GroundTruth, StepError> {
+        let mut clips =
+            vec![read_clip(&inputs.file("clip-a")?.path, "a").map_err(StepError::bad_input)?];
+        if let Some(f) = inputs.optional_file("clip-b") {
+            clips.push(read_clip(&f.path, "b").map_err(StepError::bad_input)?);
+        }
+        let mesh = match (inputs.optional_file("mesh"), &p.shape) {
+            (Some(f), _) => {
+                let m = crate::io::mesh::read_mesh(&f.path, p.mesh_scale)
+                    .map_err(StepError::bad_input)?;
+                crate::io::mesh::validate_mesh(&f.path, &m).map_err(StepError::bad_input)?;
+                crate::assets::canonicalize(m, false)
+            }
+            (None, Some(shape)) => shape.mesh(),
+            (None, None) => {
+                return Err(StepError::bad_input(
+                    "`compose` needs a `mesh` input or a `shape` param",
+                ));
+            }
+        };
+        compose(&clips, p.clip_fps, &mesh, &p.layout_params(), ctx.seed)
+            .map_err(StepError::bad_input)
+    }
+
+    fn export(gt: &GroundTruth, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        let mut files = super::preprocess::export_scene(&gt.scene, dir)?;
+        let json = serde_json::to_string(&serde_json::json!({
+            "persons": gt.scene.persons.iter().map(|p| p.name.clone()).collect::<Vec<_>>(),
+            "contact": gt.contact.iter().map(|hands| {
+                hands.iter().map(|h| ranges(h)).collect::<Vec<_>>()
+            }).collect::<Vec<_>>(),
+        }))
+        .map_err(StepError::internal)?;
+        let path = dir.join("contact.json");
+        crate::io::fsutil::write_atomic(&path, format!("{json}\n").as_bytes())
+            .map_err(StepError::internal)?;
+        files.push(path);
+        Ok(files)
+    }
+}
+
+/// `[start, end)` runs of `true`.
+pub fn ranges(v: &[bool]) -> Vec<[usize; 2]> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, b) in v.iter().chain(std::iter::once(&false)).enumerate() {
+        match (start, *b) {
+            (None, true) => start = Some(i),
+            (Some(s), false) => {
+                out.push([s, i]);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
