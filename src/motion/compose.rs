@@ -347,9 +347,11 @@ fn layout_slots(
     hi: Vec3,
     rng: &mut SplitMix,
 ) -> Result<Vec<Slot>, ComposeError> {
-    let (moving_start, moving_end) = moving_span(&clips[0], fps, frames);
+    let (moving, straight) = moving_span(&clips[0], fps, frames);
     let margin = (0.3 * fps).round() as usize;
-    let contact = moving_start.saturating_sub(margin)..(moving_end + margin).min(frames);
+    let moving_start = moving.start;
+    let contact = moving.start.saturating_sub(margin).max(straight.start)
+        ..(moving.end + margin).min(straight.end);
     let top = hi.y - 0.03;
     let mut jit = || (rng.unit() * 2.0 - 1.0) * p.grasp_jitter;
     let side = |x_face: f32, z: f32, hand: usize, jz: f32| {
@@ -455,8 +457,8 @@ fn layout_slots(
             let t1 = contact.start + span * 55 / 100;
             let t2 = (t1 + (0.5 * fps).round() as usize).min(frames - 1);
             // B's clip starts walking so that it is in step with A at t1.
-            let (b_start, _) = moving_span(&clips[1], fps, clips[1].frames());
-            let shift = moving_start as isize - b_start as isize;
+            let (b_moving, _) = moving_span(&clips[1], fps, clips[1].frames());
+            let shift = moving_start as isize - b_moving.start as isize;
             vec![
                 Slot {
                     clip: 0,
@@ -479,11 +481,13 @@ fn layout_slots(
     })
 }
 
-/// The span (first, last exclusive) in which the pelvis moves faster than 0.2 m/s, cut to the
-/// longest run of frames facing within 35° of +z (a carrier who turns around lets go).
-fn moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
+/// The frames a carrier can hold the object: `(moving, straight)` where `straight` is the
+/// longest run of frames facing within 35° of +z (a carrier who turns lets go) and `moving` its
+/// part in which the pelvis moves faster than 0.2 m/s.
+fn moving_span(c: &Person, fps: f64, frames: usize) -> (Range<usize>, Range<usize>) {
+    let n = frames.min(c.frames());
     let (s, e) = raw_moving_span(c, fps, frames);
-    let facing_ok: Vec<bool> = (0..frames.min(c.frames()))
+    let facing_ok: Vec<bool> = (0..n)
         .map(|t| {
             let across = c.joint(t, 1) - c.joint(t, 2);
             let fwd = across.cross(Vec3::Y);
@@ -491,22 +495,30 @@ fn moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
             fwd.z > 35f32.to_radians().cos()
         })
         .collect();
-    let mut best = (s, s);
-    let mut t = s;
-    while t < e {
+    let mut best = 0..0;
+    let mut t = 0;
+    while t < n {
         if facing_ok[t] {
             let start = t;
-            while t < e && facing_ok[t] {
+            while t < n && facing_ok[t] {
                 t += 1;
             }
-            if t - start > best.1 - best.0 {
-                best = (start, t);
+            if t - start > best.len() {
+                best = start..t;
             }
         } else {
             t += 1;
         }
     }
-    if best.1 > best.0 { best } else { (s, e) }
+    if best.is_empty() {
+        best = 0..n;
+    }
+    let moving = s.max(best.start)..e.min(best.end);
+    if moving.is_empty() {
+        (best.clone(), best)
+    } else {
+        (moving, best)
+    }
 }
 
 fn raw_moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
