@@ -53,8 +53,9 @@ with funding from NSF EIA-0196217.\n",
     Ok(files)
 }
 
-/// The demo scene, in memory.
-pub fn demo_scene(bvh_path: &Path) -> Result<Scene, DataError> {
+/// A metre-scaled CMU BVH clip as a person at [`DEMO_FPS`], feet on the ground (the lowest
+/// toe or ankle sample at 2 cm).
+pub fn bvh_clip(bvh_path: &Path, name: &str) -> Result<Person, DataError> {
     let bvh = read_bvh(bvh_path)?;
     let raw = bvh.to_body_joints(&JointMap::cmu(), 1.0)?;
     let t_in = raw.len() / NUM_BODY_JOINTS;
@@ -65,17 +66,52 @@ pub fn demo_scene(bvh_path: &Path) -> Result<Scene, DataError> {
         })
         .collect();
     let frames = tracks[0].len();
-    let mut a: Vec<Vec3> = (0..frames)
+    let mut joints: Vec<Vec3> = (0..frames)
         .flat_map(|t| tracks.iter().map(move |tr| tr[t]))
         .collect();
-    // Feet on the ground: the lowest toe or ankle sample at 2 cm.
-    let floor = a
+    let floor = joints
         .chunks(NUM_BODY_JOINTS)
         .flat_map(|f| TOES.iter().chain(ANKLES.iter()).map(move |j| f[*j].y))
         .fold(f32::INFINITY, f32::min);
-    for p in &mut a {
+    for p in &mut joints {
         p.y -= floor - 0.02;
     }
+    Ok(Person {
+        name: name.to_string(),
+        num_joints: NUM_BODY_JOINTS,
+        joints,
+        rotations: None,
+    })
+}
+
+/// `mochi assets clips`: the CMU BVH clips of `bvh_dir` (`scaled_131_01.bvh`,
+/// `scaled_131_02.bvh`: start, walk, stop) as `(T,22,3)` `.npy` files at 30 fps under `out`.
+pub fn convert_bvh_clips(bvh_dir: &Path, out: &Path) -> Result<Vec<PathBuf>, DataError> {
+    std::fs::create_dir_all(out).map_err(|e| DataError::io(out, e))?;
+    let mut written = Vec::new();
+    for name in ["131_01", "131_02"] {
+        let p = bvh_clip(&bvh_dir.join(format!("scaled_{name}.bvh")), name)?;
+        let dest = out.join(format!("{name}.npy"));
+        let flat: Vec<f32> = p.joints.iter().flat_map(|v| v.to_array()).collect();
+        crate::io::write_npy_f32(&dest, &[p.frames(), NUM_BODY_JOINTS, 3], &flat)?;
+        written.push(dest);
+    }
+    let notice = out.join("CREDITS.md");
+    crate::io::fsutil::write_atomic(
+        &notice,
+        b"# Clips\n\n`131_01.npy`, `131_02.npy`: CMU clips 131_01 and 131_02 (start, walk, stop) from \
+the metre-scaled BVH, mapped to the 22 SMPL joints at 30 fps by `mochi assets clips`.\n\n\
+The data used in this project was obtained from mocap.cs.cmu.edu. The database was created \
+with funding from NSF EIA-0196217.\n",
+    )?;
+    written.push(notice);
+    Ok(written)
+}
+
+/// The demo scene, in memory.
+pub fn demo_scene(bvh_path: &Path) -> Result<Scene, DataError> {
+    let a = bvh_clip(bvh_path, "a")?.joints;
+    let frames = a.len() / NUM_BODY_JOINTS;
     let root = |t: usize| a[t * NUM_BODY_JOINTS];
     let mut dir = root(frames - 1) - root(0);
     dir.y = 0.0;
@@ -200,7 +236,33 @@ canonical frame (y up, resting on y = 0, centred in x and z), metres.\n\n\
         crate::io::mesh::validate_mesh(&src, &mesh)?;
         let dest = out.join(format!("{}.ply", o.name));
         crate::io::mesh_write::write_ply(&dest, &mesh)?;
-        credits.push_str(&format!("| `{}.ply` | `{}` | {} |\n", o.name, o.file, o.licence));
+        credits.push_str(&format!(
+            "| `{}.ply` | `{}` | {} |\n",
+            o.name, o.file, o.licence
+        ));
+        written.push(dest);
+    }
+    for (name, shape) in [
+        (
+            "box_medium",
+            crate::geom::shapes::Shape::Box {
+                size: [0.5, 0.35, 0.4],
+            },
+        ),
+        (
+            "table_large",
+            crate::geom::shapes::Shape::Table {
+                size: [1.6, 0.05, 0.9],
+                height: 0.75,
+                leg: 0.05,
+            },
+        ),
+    ] {
+        let dest = out.join(format!("{name}.ply"));
+        crate::io::mesh_write::write_ply(&dest, &shape.mesh())?;
+        credits.push_str(&format!(
+            "| `{name}.ply` | procedural (`geom::shapes`) | CC0 1.0 (made by mochi) |\n"
+        ));
         written.push(dest);
     }
     credits.push_str(

@@ -39,6 +39,29 @@ enum Command {
     },
     /// List the registered steps.
     Steps,
+    /// Render a contact sheet (PNG): one row per scene, frames × front and top views.
+    Plot {
+        /// Scene manifests, one row each.
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long, default_value = "sheet.png")]
+        out: PathBuf,
+        /// Frames per view.
+        #[arg(long, default_value_t = 6)]
+        frames: usize,
+        /// Row titles, comma-separated (default: the scenes' folder names).
+        #[arg(long, value_delimiter = ',')]
+        titles: Vec<String>,
+    },
+    /// Export a scene as an animated glTF binary (`.glb`): skeletons, object, motion.
+    Glb {
+        /// The scene manifest.
+        scene: PathBuf,
+        /// The `.glb` to write.
+        #[arg(long, default_value = "scene.glb")]
+        out: PathBuf,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -95,6 +118,15 @@ enum AssetsCommand {
         bvh: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "assets/demo")]
+        out: PathBuf,
+    },
+    /// Convert the CMU BVH clips 131_01 and 131_02 into `(T,22,3)` arrays.
+    Clips {
+        /// The folder of the metre-scaled BVH clips.
+        #[arg(long, default_value = "../shared/data/cmu/bvh")]
+        from: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "assets/clips")]
         out: PathBuf,
     },
     /// Convert the open objects (Poly Haven stool and table, YCB boxes) into canonical meshes.
@@ -162,11 +194,58 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Cache { command, cache } => cache_cmd(command, &cache),
         Command::Bench(args) => crate::bench::run(&args).map_err(Failure::from),
         Command::Assets { command } => match command {
-            AssetsCommand::Demo { bvh, out } => print_written(crate::assets::build_demo(&bvh, &out)?),
+            AssetsCommand::Demo { bvh, out } => {
+                print_written(crate::assets::build_demo(&bvh, &out)?)
+            }
+            AssetsCommand::Clips { from, out } => {
+                print_written(crate::assets::convert_bvh_clips(&from, &out)?)
+            }
             AssetsCommand::Objects { from, out } => {
                 print_written(crate::assets::convert_objects(&from, &out)?)
             }
         },
+        Command::Plot {
+            scenes,
+            out,
+            frames,
+            titles,
+        } => {
+            let loaded: Vec<crate::scene::Scene> = scenes
+                .iter()
+                .map(|p| crate::io::read_scene(p))
+                .collect::<Result<_, _>>()?;
+            let names: Vec<String> = scenes
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    titles.get(i).cloned().unwrap_or_else(|| {
+                        p.parent()
+                            .and_then(|d| d.file_name())
+                            .map(|n| n.to_string_lossy().into_owned())
+                            .unwrap_or_else(|| format!("scene {i}"))
+                    })
+                })
+                .collect();
+            let rows: Vec<crate::plot::SheetRow> = names
+                .iter()
+                .zip(&loaded)
+                .map(|(n, s)| (n.as_str(), s, None))
+                .collect();
+            let opts = crate::plot::SheetOptions {
+                frames,
+                ..Default::default()
+            };
+            let image = crate::plot::render_contact_sheet(&rows, &opts);
+            crate::plot::write_png(&out, &image)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Glb { scene, out } => {
+            let s = crate::io::read_scene(&scene)?;
+            crate::io::glb_scene::write_scene_glb(&out, &s, &Default::default())?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
         Command::Steps => {
             let reg = crate::steps::registry();
             for name in reg.names() {

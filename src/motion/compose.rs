@@ -182,6 +182,8 @@ pub fn compose(
     if let Some(m) = p.max_frames {
         frames = frames.min(m.max(min_frames));
     }
+    // Carriers walk along +z: turn the object so its longer horizontal side runs along z.
+    let mesh = &long_side_along_z(mesh);
     let query = MeshQuery::new(mesh).map_err(|e| ComposeError::Object(e.to_string()))?;
     let (lo, hi) = query.bounds();
     let size = hi - lo;
@@ -316,6 +318,24 @@ pub fn compose(
     })
 }
 
+/// The mesh turned 90° about y when it is wider (x) than deep (z).
+fn long_side_along_z(mesh: &Mesh) -> Mesh {
+    let Some((lo, hi)) = mesh.bounds() else {
+        return mesh.clone();
+    };
+    if hi.x - lo.x <= hi.z - lo.z {
+        return mesh.clone();
+    }
+    Mesh {
+        vertices: mesh
+            .vertices
+            .iter()
+            .map(|v| Vec3::new(-v.z, v.y, v.x))
+            .collect(),
+        faces: mesh.faces.clone(),
+    }
+}
+
 /// Grasp weight of frame `t`: 1 in contact, a smoothstep over `ramp` frames before and after.
 fn blend_weight(t: usize, contact: &Range<usize>, ramp: usize) -> f32 {
     let ramp = ramp.max(1) as f32;
@@ -414,19 +434,20 @@ fn layout_slots(
             ]
         }
         Layout::Group => {
-            let left = p.persons.div_ceil(2);
-            let right = p.persons - left;
+            // Along each long side, carriers at least 0.6 m apart; who does not fit there
+            // holds an end (front or back, both hands).
+            let depth = hi.z - lo.z;
+            let per_side = (((depth - 0.2) / 0.6).floor() as usize + 1).clamp(1, 2);
+            let sides = (2 * per_side).min(p.persons);
+            let left = sides.div_ceil(2);
+            let right = sides - left;
             let zs = |n: usize| -> Vec<f32> {
-                let (a, b) = (lo.z + 0.3, hi.z - 0.3);
-                (0..n)
-                    .map(|k| {
-                        if n == 1 || b <= a {
-                            0.5 * (lo.z + hi.z)
-                        } else {
-                            a + (b - a) * k as f32 / (n - 1) as f32
-                        }
-                    })
-                    .collect()
+                let mid = 0.5 * (lo.z + hi.z);
+                match n {
+                    0 => vec![],
+                    1 => vec![mid],
+                    _ => vec![mid - 0.3, mid + 0.3],
+                }
             };
             let mut v = Vec::new();
             for z in zs(left) {
@@ -445,6 +466,24 @@ fn layout_slots(
                     mirror: true,
                     offset: Vec3::new(hi.x + p.gap, 0.0, z),
                     grasp: side(hi.x, z, RIGHT, jit()),
+                    contact: contact.clone(),
+                    shift: 0,
+                });
+            }
+            let xh = (half - 0.03).clamp(0.05, 0.18);
+            let ends = [
+                (hi.z, hi.z + 0.55 * p.gap, false),
+                (lo.z, lo.z - 0.7 * p.gap, true),
+            ];
+            for (face, z, mirror) in ends.into_iter().take(p.persons - sides) {
+                v.push(Slot {
+                    clip: 0,
+                    mirror,
+                    offset: Vec3::new(0.0, 0.0, z),
+                    grasp: [
+                        Some(Vec3::new(xh + jit(), top, face)),
+                        Some(Vec3::new(-xh + jit(), top, face)),
+                    ],
                     contact: contact.clone(),
                     shift: 0,
                 });

@@ -177,11 +177,32 @@ fn bad_inputs_are_errors() {
         Err(ComposeError::Param { .. })
     ));
     let wide = Shape::Box {
-        size: [2.0, 0.3, 0.5],
+        size: [2.0, 0.3, 1.9],
     }
     .mesh();
     assert!(matches!(
         compose(&[clip], fps, &wide, &ComposeParams::default(), 0),
         Err(ComposeError::Object(_))
     ));
+}
+
+#[test]
+fn group_carriers_keep_their_distance() {
+    let (clip, fps) = walker();
+    // A shallow table: two carriers on the long sides, two at the ends.
+    let table = Shape::Table {
+        size: [1.1, 0.05, 0.7],
+        height: 0.75,
+        leg: 0.05,
+    }
+    .mesh();
+    let p = ComposeParams {
+        layout: Layout::Group,
+        persons: 4,
+        ..Default::default()
+    };
+    let gt = compose(&[clip.clone()], fps, &table, &p, 2).unwrap();
+    check(&gt, &clip);
+    let pene = crate::metrics::collision::inter_penetration(&gt.scene.persons).unwrap();
+    assert!(pene < 5.0, "ground-truth carriers overlap in {pene} % of frames");
 }

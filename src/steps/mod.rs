@@ -1,8 +1,11 @@
 //! Pipeline steps: one file per step, each registered in [`registry`].
 
+pub mod baseline;
 pub mod compose;
+pub mod evaluate;
 pub mod load;
 pub mod metrics;
+pub mod noise;
 pub mod preprocess;
 
 use crate::graph::Registry;
@@ -14,4 +17,9 @@ pub fn registry() -> Registry {
         .with::<compose::Compose>()
         .with::<preprocess::Preprocess>()
         .with::<metrics::Metrics>()
+        .with::<noise::Noise>()
+        .with::<baseline::SavGol>()
+        .with::<baseline::Butterworth>()
+        .with::<evaluate::Evaluate>()
+        .with::<evaluate::Concat>()
 }

@@ -1,0 +1,76 @@
+//! `savgol` and `butterworth`: the smoothing baselines (SPEC §9) — every joint of every person
+//! (and optionally the object translation) filtered along time.
+//!
+//! - Inputs: `scene` — a [`Scene`].
+//! - Output: the smoothed [`Scene`].
+//! - Params: [`SavGolParams`] (window 9, order 3) / [`ButterworthParams`] (order 4, 6 Hz,
+//!   zero-phase).
+//! - Key parts: upstream digest, params, `VERSION`.
+//! - Export: the smoothed scene.
+//!
+//! Versions: 1 — first version (both steps).
+
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::motion::smooth::{
+    ButterworthParams, SavGolParams, SmoothError, butterworth_scene, savgol_scene,
+};
+use crate::scene::Scene;
+use std::path::{Path, PathBuf};
+
+/// The `savgol` step.
+pub struct SavGol;
+/// The `butterworth` step.
+pub struct Butterworth;
+
+fn param_error(e: SmoothError) -> (String, String) {
+    match e {
+        SmoothError::Param { key, message } => (key.to_string(), message),
+        other => (String::new(), other.to_string()),
+    }
+}
+
+impl Step for SavGol {
+    const NAME: &'static str = "savgol";
+    const VERSION: u32 = 1;
+    type Params = SavGolParams;
+    type Output = Scene;
+
+    fn slots() -> Vec<Slot> {
+        vec![Slot::value::<Scene>("scene")]
+    }
+
+    fn validate(p: &SavGolParams) -> Result<(), (String, String)> {
+        p.check().map_err(param_error)
+    }
+
+    fn run(_: &Ctx, p: &SavGolParams, inputs: &Inputs) -> Result<Scene, StepError> {
+        savgol_scene(inputs.value::<Scene>("scene")?, p).map_err(StepError::bad_input)
+    }
+
+    fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        super::preprocess::export_scene(scene, dir)
+    }
+}
+
+impl Step for Butterworth {
+    const NAME: &'static str = "butterworth";
+    const VERSION: u32 = 1;
+    type Params = ButterworthParams;
+    type Output = Scene;
+
+    fn slots() -> Vec<Slot> {
+        vec![Slot::value::<Scene>("scene")]
+    }
+
+    fn validate(p: &ButterworthParams) -> Result<(), (String, String)> {
+        p.check().map_err(param_error)
+    }
+
+    fn run(_: &Ctx, p: &ButterworthParams, inputs: &Inputs) -> Result<Scene, StepError> {
+        butterworth_scene(inputs.value::<Scene>("scene")?, p).map_err(StepError::bad_input)
+    }
+
+    fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        super::preprocess::export_scene(scene, dir)
+    }
+}
