@@ -162,6 +162,17 @@ pub fn demo_scene(bvh_path: &Path) -> Result<Scene, DataError> {
     })
 }
 
+/// The CMU expmap clips bundled in `assets/cmu` (`mochi assets cmu`): straight walks, some
+/// starting from standing (for pre-contact phases), at 30 fps.
+pub const CMU_CLIPS: &[&str] = &[
+    "train/walking_extra/walking_18",
+    "train/walking_extra/walking_31",
+    "train/walking_extra/walking_32",
+    "train/walking_extra/walking_28",
+    "train/walking/walking_3",
+    "test/walking_extra/walking_8",
+];
+
 /// One open object of `../shared/data/objects` and how to bring it into the canonical frame.
 struct ObjectSource {
     file: &'static str,

@@ -120,6 +120,21 @@ enum AssetsCommand {
         #[arg(long, default_value = "assets/demo")]
         out: PathBuf,
     },
+    /// Convert CMU expmap clips (from the tar.gz) into `(T,22,3)` arrays at 30 fps.
+    Cmu {
+        /// The CMU expmap archive.
+        #[arg(long, default_value = "../shared/data/cmu/cmu_mocap_expmap.tar.gz")]
+        tar: PathBuf,
+        /// The 38-joint skeleton.
+        #[arg(long, default_value = "../shared/data/cmu/skeleton_cmu38.json")]
+        skeleton: PathBuf,
+        /// Clip names (e.g. `train/walking_extra/walking_18`); default: the benchmark's set.
+        #[arg(long = "clip")]
+        clips: Vec<String>,
+        /// Output folder.
+        #[arg(long, default_value = "assets/cmu")]
+        out: PathBuf,
+    },
     /// Convert the CMU BVH clips 131_01 and 131_02 into `(T,22,3)` arrays.
     Clips {
         /// The folder of the metre-scaled BVH clips.
@@ -196,6 +211,21 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Assets { command } => match command {
             AssetsCommand::Demo { bvh, out } => {
                 print_written(crate::assets::build_demo(&bvh, &out)?)
+            }
+            AssetsCommand::Cmu {
+                tar,
+                skeleton,
+                clips,
+                out,
+            } => {
+                let names: Vec<&str> = if clips.is_empty() {
+                    crate::assets::CMU_CLIPS.to_vec()
+                } else {
+                    clips.iter().map(String::as_str).collect()
+                };
+                print_written(crate::io::cmu::convert_clips(
+                    &tar, &skeleton, &names, &out, 30.0,
+                )?)
             }
             AssetsCommand::Clips { from, out } => {
                 print_written(crate::assets::convert_bvh_clips(&from, &out)?)

@@ -144,24 +144,5 @@ fn encode_glb(mesh: &Mesh) -> Result<Vec<u8>, String> {
             }
         ]
     });
-    let mut json = serde_json::to_vec(&doc).map_err(|e| e.to_string())?;
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let total = u32::try_from(total).map_err(|_| "the mesh is too large for a GLB (4 GiB)")?;
-    let mut out = Vec::with_capacity(total as usize);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&total.to_le_bytes());
-    for (chunk, kind) in [(&json, b"JSON"), (&bin, b"BIN\0")] {
-        // Both lengths are below `total`, which fits u32.
-        out.extend_from_slice(&(chunk.len() as u32).to_le_bytes());
-        out.extend_from_slice(kind);
-        out.extend_from_slice(chunk);
-    }
-    Ok(out)
+    super::glb_scene::glb_container(&doc, bin)
 }

@@ -9,6 +9,7 @@
 
 pub mod bvh;
 pub mod bvh_map;
+pub mod cmu;
 pub mod error;
 pub mod fsutil;
 pub mod glb_scene;
