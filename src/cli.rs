@@ -54,6 +54,33 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         titles: Vec<String>,
     },
+    /// Compose a ground-truth scene from clips (the `compose` step, outside a pipeline).
+    Compose {
+        /// The first clip, `.npy` `(T,22,3)`.
+        #[arg(long)]
+        clip_a: PathBuf,
+        /// The second clip (handover).
+        #[arg(long)]
+        clip_b: Option<PathBuf>,
+        /// The object mesh (OBJ, PLY, STL, glTF/GLB).
+        #[arg(long)]
+        mesh: PathBuf,
+        /// `side-by-side`, `front-back`, `handover` or `group`.
+        #[arg(long, default_value = "side-by-side")]
+        layout: String,
+        /// Persons of a group (3 or 4).
+        #[arg(long, default_value_t = 4)]
+        persons: usize,
+        /// Frame rate of the clips.
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
+        /// Seed of the grasp jitter.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder (scene manifest, arrays, mesh, `contact.json`).
+        #[arg(long, default_value = "out/composed")]
+        out: PathBuf,
+    },
     /// Export a scene as an animated glTF binary (`.glb`): skeletons, object, motion.
     Glb {
         /// The scene manifest.
@@ -269,6 +296,52 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             crate::plot::write_png(&out, &image)?;
             println!("wrote {}", out.display());
             Ok(())
+        }
+        Command::Compose {
+            clip_a,
+            clip_b,
+            mesh,
+            layout,
+            persons,
+            fps,
+            seed,
+            out,
+        } => {
+            let layout: crate::motion::compose::Layout = serde_json::from_value(
+                serde_json::Value::String(layout.clone()),
+            )
+            .map_err(|_| Failure {
+                bad_input: true,
+                error: anyhow::anyhow!(
+                    "unknown layout `{layout}`: use side-by-side, front-back, handover or group"
+                ),
+            })?;
+            let mut clips = vec![crate::steps::compose::read_clip(&clip_a, "a")?];
+            if let Some(b) = &clip_b {
+                clips.push(crate::steps::compose::read_clip(b, "b")?);
+            }
+            let m = crate::io::mesh::read_mesh(&mesh, 1.0)?;
+            crate::io::mesh::validate_mesh(&mesh, &m)?;
+            let params = crate::motion::compose::ComposeParams {
+                layout,
+                persons,
+                ..Default::default()
+            };
+            let gt = crate::motion::compose::compose(
+                &clips,
+                fps,
+                &crate::assets::canonicalize(m, false),
+                &params,
+                seed,
+            )
+            .map_err(|e| Failure {
+                bad_input: true,
+                error: e.into(),
+            })?;
+            std::fs::create_dir_all(&out)?;
+            use crate::graph::Step;
+            let files = crate::steps::compose::Compose::export(&gt, &out)?;
+            print_written(files)
         }
         Command::Glb { scene, out } => {
             let s = crate::io::read_scene(&scene)?;

@@ -260,3 +260,69 @@ fn bench_prints_json_with_median() {
     assert_eq!(v["runs"], 2);
     assert!(v["median_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn compose_plot_and_glb_commands_write_their_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let clip = root().join("assets/cmu/train-walking_extra-walking_18.npy");
+    let mesh = root().join("assets/objects/box_medium.ply");
+    ok(mochi(
+        &[
+            "compose",
+            "--clip-a",
+            clip.to_str().unwrap(),
+            "--mesh",
+            mesh.to_str().unwrap(),
+            "--layout",
+            "front-back",
+            "--out",
+            "fb",
+        ],
+        tmp.path(),
+    ));
+    let contact = std::fs::read_to_string(tmp.path().join("fb/contact.json")).unwrap();
+    assert!(contact.contains("\"contact\""), "{contact}");
+    ok(mochi(
+        &["plot", "fb/scene.toml", "--out", "s.png", "--frames", "3"],
+        tmp.path(),
+    ));
+    let png = std::fs::read(tmp.path().join("s.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    ok(mochi(
+        &["glb", "fb/scene.toml", "--out", "s.glb"],
+        tmp.path(),
+    ));
+    let glb = std::fs::read(tmp.path().join("s.glb")).unwrap();
+    assert_eq!(&glb[..4], b"glTF");
+    let bad = mochi(
+        &[
+            "compose",
+            "--clip-a",
+            clip.to_str().unwrap(),
+            "--mesh",
+            mesh.to_str().unwrap(),
+            "--layout",
+            "sideways",
+        ],
+        tmp.path(),
+    );
+    assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
+fn benchmark_pipeline_runs_and_is_then_cached() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = root().join("pipelines/benchmark.toml");
+    let args = ["run", p.to_str().unwrap(), "--cache", "c", "--out", "o"];
+    let first = ok(mochi(&args, tmp.path()));
+    assert!(first.contains("37 nodes, 37 ran"), "{first}");
+    let second = ok(mochi(&args, tmp.path()));
+    assert!(second.contains("0 ran, 37 cached"), "{second}");
+    let table = std::fs::read_to_string(tmp.path().join("o/table/table.md")).unwrap();
+    // 6 scenes × (ground truth, noisy, two baselines).
+    assert_eq!(
+        table.lines().filter(|l| l.starts_with("| layout=")).count(),
+        24,
+        "{table}"
+    );
+}

@@ -51,11 +51,11 @@ fn check(gt: &GroundTruth, clip: &Person) {
                     "person {i} frame {t}: bone {a} outside [{lo}, {hi}]"
                 );
             }
-            for h in 0..2 {
+            for (h, wrist) in WRISTS.iter().enumerate() {
                 if gt.contact[i][h][t] {
                     contact_frames += 1;
                     let w = gt.scene.object.poses[t]
-                        .inverse_transform_point(person.joint(t, WRISTS[h]));
+                        .inverse_transform_point(person.joint(t, *wrist));
                     let d = q.distance(w);
                     assert!(
                         d < 0.01,
@@ -115,7 +115,7 @@ fn every_layout_passes_its_sanity_checks() {
         persons: 3,
         ..Default::default()
     };
-    let gt = compose(&[clip.clone()], fps, &table, &p, 1).unwrap();
+    let gt = compose(std::slice::from_ref(&clip), fps, &table, &p, 1).unwrap();
     assert_eq!(gt.scene.persons.len(), 3);
     check(&gt, &clip);
 }
@@ -142,9 +142,9 @@ fn handover_overlaps_briefly_and_covers_the_motion() {
 fn deterministic_per_seed() {
     let (clip, fps) = walker();
     let p = ComposeParams::default();
-    let a = compose(&[clip.clone()], fps, &box_mesh(), &p, 5).unwrap();
-    let b = compose(&[clip.clone()], fps, &box_mesh(), &p, 5).unwrap();
-    let c = compose(&[clip.clone()], fps, &box_mesh(), &p, 6).unwrap();
+    let a = compose(std::slice::from_ref(&clip), fps, &box_mesh(), &p, 5).unwrap();
+    let b = compose(std::slice::from_ref(&clip), fps, &box_mesh(), &p, 5).unwrap();
+    let c = compose(std::slice::from_ref(&clip), fps, &box_mesh(), &p, 6).unwrap();
     assert_eq!(a, b);
     assert_ne!(a.scene.persons, c.scene.persons);
 }
@@ -164,7 +164,7 @@ fn bad_inputs_are_errors() {
         ..Default::default()
     };
     assert!(matches!(
-        compose(&[clip.clone()], fps, &box_mesh(), &p, 0),
+        compose(std::slice::from_ref(&clip), fps, &box_mesh(), &p, 0),
         Err(ComposeError::Clips { .. })
     ));
     let p = ComposeParams {
@@ -173,7 +173,7 @@ fn bad_inputs_are_errors() {
         ..Default::default()
     };
     assert!(matches!(
-        compose(&[clip.clone()], fps, &box_mesh(), &p, 0),
+        compose(std::slice::from_ref(&clip), fps, &box_mesh(), &p, 0),
         Err(ComposeError::Param { .. })
     ));
     let wide = Shape::Box {
@@ -201,8 +201,11 @@ fn group_carriers_keep_their_distance() {
         persons: 4,
         ..Default::default()
     };
-    let gt = compose(&[clip.clone()], fps, &table, &p, 2).unwrap();
+    let gt = compose(std::slice::from_ref(&clip), fps, &table, &p, 2).unwrap();
     check(&gt, &clip);
     let pene = crate::metrics::collision::inter_penetration(&gt.scene.persons).unwrap();
-    assert!(pene < 5.0, "ground-truth carriers overlap in {pene} % of frames");
+    assert!(
+        pene < 5.0,
+        "ground-truth carriers overlap in {pene} % of frames"
+    );
 }

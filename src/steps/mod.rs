@@ -2,6 +2,7 @@
 
 pub mod baseline;
 pub mod compose;
+pub mod contacts;
 pub mod evaluate;
 pub mod load;
 pub mod metrics;
@@ -18,6 +19,7 @@ pub fn registry() -> Registry {
         .with::<preprocess::Preprocess>()
         .with::<metrics::Metrics>()
         .with::<noise::Noise>()
+        .with::<contacts::Contacts>()
         .with::<baseline::SavGol>()
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()
