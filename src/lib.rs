@@ -9,12 +9,13 @@
 //! - [`io`]: readers and writers of the scene formats.
 //! - [`scene`]: the data model.
 
+pub mod assets;
 pub mod backend;
 pub mod bench;
 pub mod cache;
 pub mod cli;
 pub mod config;
-pub mod assets;
+pub mod features;
 pub mod geom;
 pub mod graph;
 pub mod io;

@@ -11,7 +11,10 @@ fn bundled_objects_are_canonical_and_valid() {
         mochi::io::mesh::validate_mesh(&p, &m).unwrap();
         let (lo, hi) = m.bounds().unwrap();
         assert!(lo.y.abs() < 1e-6, "{name} rests on y = 0: {lo}");
-        assert!((lo.x + hi.x).abs() < 1e-5 && (lo.z + hi.z).abs() < 1e-5, "{name} centred");
+        assert!(
+            (lo.x + hi.x).abs() < 1e-5 && (lo.z + hi.z).abs() < 1e-5,
+            "{name} centred"
+        );
         assert!(hi.y > 0.02, "{name} is y-up with height {}", hi.y);
     }
 }
