@@ -54,8 +54,8 @@ fn check(gt: &GroundTruth, clip: &Person) {
             for (h, wrist) in WRISTS.iter().enumerate() {
                 if gt.contact[i][h][t] {
                     contact_frames += 1;
-                    let w = gt.scene.object.poses[t]
-                        .inverse_transform_point(person.joint(t, *wrist));
+                    let w =
+                        gt.scene.object.poses[t].inverse_transform_point(person.joint(t, *wrist));
                     let d = q.distance(w);
                     assert!(
                         d < 0.01,
