@@ -162,6 +162,15 @@ enum AssetsCommand {
         #[arg(long, default_value = "assets/cmu")]
         out: PathBuf,
     },
+    /// Convert the MakeHuman CC0 hand (mesh, skeleton, weights) into the hand asset.
+    Hand {
+        /// The MakeHuman folder.
+        #[arg(long, default_value = "../shared/data/makehuman")]
+        from: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "assets/hand")]
+        out: PathBuf,
+    },
     /// Convert the CMU BVH clips 131_01 and 131_02 into `(T,22,3)` arrays.
     Clips {
         /// The folder of the metre-scaled BVH clips.
@@ -253,6 +262,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 print_written(crate::io::cmu::convert_clips(
                     &tar, &skeleton, &names, &out, 30.0,
                 )?)
+            }
+            AssetsCommand::Hand { from, out } => {
+                print_written(crate::hand::convert::convert_makehuman(&from, &out)?)
             }
             AssetsCommand::Clips { from, out } => {
                 print_written(crate::assets::convert_bvh_clips(&from, &out)?)

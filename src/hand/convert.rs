@@ -1,0 +1,842 @@
+//! Converter: MakeHuman CC0 files → the compact right-hand asset.
+//!
+//! Reads `base.obj` (the `body` group; joint helper cubes `joint-*` give bone heads/tails as the
+//! mean of the vertices listed in the skeleton's `joints` table), `default.mhskel` (JSON bones,
+//! joints, rotation planes) and `default_weights.mhw` (JSON `weights: bone → [[vertex, w]]`).
+//! MakeHuman units are decimetres (the base mesh is ≈ 16.7 units tall), so positions are scaled
+//! by 0.1 to metres and expressed in the wrist-local frame of [`crate::hand`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use serde::Deserialize;
+
+use super::asset::{FORMAT_VERSION, HandAsset, JointLimit, Keypoint, PosePrior, Side};
+use super::{HandError, JOINT_NAMES, NUM_JOINTS, PARENTS};
+
+/// MakeHuman decimetres → metres.
+pub const MH_SCALE: f64 = 0.1;
+
+/// MakeHuman bone of each MANO joint (the bone whose head is the joint).
+pub const MH_BONES: [&str; NUM_JOINTS] = [
+    "wrist.R",
+    "finger2-1.R",
+    "finger2-2.R",
+    "finger2-3.R",
+    "finger3-1.R",
+    "finger3-2.R",
+    "finger3-3.R",
+    "finger5-1.R",
+    "finger5-2.R",
+    "finger5-3.R",
+    "finger4-1.R",
+    "finger4-2.R",
+    "finger4-3.R",
+    "finger1-1.R",
+    "finger1-2.R",
+    "finger1-3.R",
+];
+
+/// Metacarpals, rigid with the wrist (their weights go to joint 0).
+pub const MH_METACARPALS: [&str; 4] = [
+    "metacarpal1.R",
+    "metacarpal2.R",
+    "metacarpal3.R",
+    "metacarpal4.R",
+];
+
+/// Anatomical limits (flexion, abduction, twist) in radians per segment, relative to the
+/// MakeHuman rest pose: rows = finger MCP, PIP, DIP, then thumb CMC, MCP, IP.
+const LIMITS: [([f32; 3], [f32; 3]); 6] = [
+    ([-0.35, -0.35, -0.17], [1.57, 0.35, 0.17]),
+    ([-0.10, -0.10, -0.10], [1.75, 0.10, 0.10]),
+    ([-0.17, -0.10, -0.10], [1.40, 0.10, 0.10]),
+    ([-0.60, -0.60, -0.50], [0.90, 0.90, 0.50]),
+    ([-0.20, -0.20, -0.20], [1.00, 0.20, 0.20]),
+    ([-0.35, -0.10, -0.10], [1.40, 0.10, 0.10]),
+];
+
+/// Relaxed, slightly flexed prior mean (flexion only) per segment, same rows as [`LIMITS`].
+const PRIOR_FLEX: [f32; 6] = [0.30, 0.35, 0.20, 0.15, 0.20, 0.15];
+
+#[derive(Deserialize)]
+struct MhBone {
+    head: String,
+    tail: String,
+    #[serde(default)]
+    rotation_plane: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct MhSkel {
+    bones: BTreeMap<String, MhBone>,
+    joints: BTreeMap<String, Vec<usize>>,
+    #[serde(default)]
+    planes: BTreeMap<String, Vec<String>>,
+}
+
+#[derive(Deserialize)]
+struct MhWeights {
+    weights: BTreeMap<String, Vec<(usize, f64)>>,
+}
+
+#[derive(Debug)]
+struct Obj {
+    vertices: Vec<DVec3>,
+    /// Faces of the `body` group (0-based, polygons).
+    body_faces: Vec<Vec<usize>>,
+}
+
+fn read(path: &Path) -> Result<String, HandError> {
+    std::fs::read_to_string(path).map_err(|source| HandError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, HandError> {
+    serde_json::from_str(&read(path)?).map_err(|source| HandError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn parse_obj(path: &Path, text: &str) -> Result<Obj, HandError> {
+    let mut vertices = Vec::new();
+    let mut body_faces = Vec::new();
+    let mut group = String::new();
+    for (ln, line) in text.lines().enumerate() {
+        let err = |msg: String| HandError::Parse {
+            path: path.to_path_buf(),
+            line: ln + 1,
+            msg,
+        };
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let mut p = [0.0f64; 3];
+                for c in &mut p {
+                    *c = it
+                        .next()
+                        .and_then(|s| s.parse().ok())
+                        .filter(|x: &f64| x.is_finite())
+                        .ok_or_else(|| err("bad vertex".into()))?;
+                }
+                vertices.push(DVec3::from_array(p));
+            }
+            Some("g") => group = it.next().unwrap_or("").to_string(),
+            Some("f") if group == "body" => {
+                let mut f = Vec::new();
+                for tok in it {
+                    let i: i64 = tok
+                        .split('/')
+                        .next()
+                        .and_then(|s| s.parse().ok())
+                        .ok_or_else(|| err(format!("bad face index `{tok}`")))?;
+                    let i = if i < 0 {
+                        vertices.len() as i64 + i
+                    } else {
+                        i - 1
+                    };
+                    if i < 0 || i as usize >= vertices.len() {
+                        return Err(err(format!("face index `{tok}` out of range")));
+                    }
+                    f.push(i as usize);
+                }
+                if f.len() < 3 {
+                    return Err(err("face with < 3 vertices".into()));
+                }
+                body_faces.push(f);
+            }
+            _ => {}
+        }
+    }
+    if body_faces.is_empty() {
+        return Err(HandError::invalid(
+            path,
+            "g body",
+            "no faces in group `body`",
+        ));
+    }
+    Ok(Obj {
+        vertices,
+        body_faces,
+    })
+}
+
+/// Farthest-point sampling of `k` of `cand` (deterministic: starts nearest to `start`).
+fn fps(cand: &[usize], pos: &[DVec3], k: usize, start: DVec3) -> Vec<usize> {
+    if cand.len() <= k {
+        return cand.to_vec();
+    }
+    let first = cand
+        .iter()
+        .copied()
+        .min_by(|&a, &b| {
+            (pos[a] - start)
+                .length_squared()
+                .total_cmp(&(pos[b] - start).length_squared())
+        })
+        .unwrap_or(cand[0]);
+    let mut out = vec![first];
+    let mut dist: Vec<f64> = cand
+        .iter()
+        .map(|&c| (pos[c] - pos[first]).length())
+        .collect();
+    while out.len() < k {
+        let (bi, _) = dist
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap_or((0, &0.0));
+        let b = cand[bi];
+        out.push(b);
+        for (d, &c) in dist.iter_mut().zip(cand) {
+            *d = d.min((pos[c] - pos[b]).length());
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+fn q(x: f64) -> f32 {
+    ((x * 1e5).round() / 1e5) as f32
+}
+
+fn q3(p: DVec3) -> [f32; 3] {
+    [q(p.x), q(p.y), q(p.z)]
+}
+
+/// Converts the MakeHuman files in `dir` into `out/right_hand.json` and `out/CREDITS.md`
+/// (creating `out`); returns the written paths.
+pub fn convert_makehuman(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, HandError> {
+    let asset = build_asset(dir)?;
+    std::fs::create_dir_all(out).map_err(|source| HandError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let json = out.join("right_hand.json");
+    asset.save(&json)?;
+    let credits = out.join("CREDITS.md");
+    let commit = std::fs::read_to_string(dir.join("SOURCE_COMMIT.txt")).unwrap_or_default();
+    std::fs::write(&credits, credits_text(commit.trim())).map_err(|source| HandError::Io {
+        path: credits.clone(),
+        source,
+    })?;
+    Ok(vec![json, credits])
+}
+
+fn credits_text(commit: &str) -> String {
+    let lines = [
+        "# Hand asset credits",
+        "",
+        "`right_hand.json` is derived from the MakeHuman base mesh `base.obj` (hm08), skeleton",
+        "`default.mhskel` and skin weights `default_weights.mhw`: the right-hand region was cut",
+        "out, re-weighted to 16 MANO-ordered joints (metacarpals merged into the wrist), rescaled",
+        "from decimetres to metres and re-expressed in a wrist-local frame.",
+        "",
+        &format!("Source: {commit}"),
+        "",
+        "## Licence",
+        "",
+        "From the MakeHuman `LICENSE.md`, section C (\"The license for the bundled assets\"):",
+        "",
+        "> These assets have been released under CC0 1.0 Universal. In summary this means",
+        "> that to the fullest extent possible, it is the intention of the MakeHuman",
+        "> project that anyone can do whatever they want with it.",
+        "",
+        "The full legal text is the MakeHuman `LICENSE.ASSETS.md` (Creative Commons CC0 1.0",
+        "Universal, https://creativecommons.org/publicdomain/zero/1.0/legalcode). The file",
+        "headers state: \"This asset was explicitly released as CC0 in september 2020.\"",
+        "",
+        "Copyright holders at the time of the CC0 release:",
+        "- mesh: (C) 2020 Data Collection AB (https://www.datacollection.se),",
+        "  (C) 2020 Joel Palmius, (C) 2020 Jonas Hauquier",
+        "- skeleton: (c) 2020 Data Collection AB, Joel Palmius, Jonas Hauquier",
+        "- weights: (c) 2021 Data Collection AB, Joel Palmius, Jonas Hauquier",
+        "",
+        "See http://www.makehumancommunity.org. The derived asset is likewise offered under",
+        "CC0 1.0. Regenerate it with `mochi::hand::convert_makehuman` (CLI: `mochi assets hand`).",
+    ];
+    let mut s = lines.join("\n");
+    s.push('\n');
+    s
+}
+
+/// Builds the asset in memory from the MakeHuman files in `dir`.
+pub fn build_asset(dir: &Path) -> Result<HandAsset, HandError> {
+    let obj_path = dir.join("base.obj");
+    let skel_path = dir.join("default.mhskel");
+    let w_path = dir.join("default_weights.mhw");
+    let obj = parse_obj(&obj_path, &read(&obj_path)?)?;
+    let skel: MhSkel = read_json(&skel_path)?;
+    let mhw: MhWeights = read_json(&w_path)?;
+
+    let jpos = |name: &str| -> Result<DVec3, HandError> {
+        let ix = skel
+            .joints
+            .get(name)
+            .filter(|ix| !ix.is_empty())
+            .ok_or_else(|| HandError::invalid(&skel_path, format!("joints.{name}"), "missing"))?;
+        let mut s = DVec3::ZERO;
+        for &i in ix {
+            s += *obj.vertices.get(i).ok_or_else(|| {
+                HandError::invalid(
+                    &skel_path,
+                    format!("joints.{name}"),
+                    format!("vertex {i} not in base.obj"),
+                )
+            })?;
+        }
+        Ok(s / ix.len() as f64)
+    };
+    let bone = |name: &str| -> Result<&MhBone, HandError> {
+        skel.bones
+            .get(name)
+            .ok_or_else(|| HandError::invalid(&skel_path, format!("bones.{name}"), "missing"))
+    };
+    let head = |name: &str| jpos(&bone(name)?.head);
+    let tail = |name: &str| jpos(&bone(name)?.tail);
+
+    // Wrist-local frame (MakeHuman coordinates).
+    let wrist = head("wrist.R")?;
+    let x = -(head("finger3-1.R")? - wrist).normalize_or_zero();
+    let zc = head("finger2-1.R")? - head("finger5-1.R")?;
+    let z = (zc - zc.dot(x) * x).normalize_or_zero();
+    let y = z.cross(x);
+    if x == DVec3::ZERO || z == DVec3::ZERO {
+        return Err(HandError::invalid(
+            &skel_path,
+            "bones",
+            "degenerate hand frame",
+        ));
+    }
+    let local = |p: DVec3| {
+        let d = (p - wrist) * MH_SCALE;
+        DVec3::new(d.dot(x), d.dot(y), d.dot(z))
+    };
+
+    // Skin weights: bone → MANO joint (hand bones), everything else → None.
+    let mut hand_joint: BTreeMap<&str, usize> = BTreeMap::new();
+    for (j, b) in MH_BONES.iter().enumerate() {
+        hand_joint.insert(b, j);
+    }
+    for b in MH_METACARPALS {
+        hand_joint.insert(b, 0);
+    }
+    for b in MH_BONES.iter() {
+        if !mhw.weights.contains_key(*b) {
+            return Err(HandError::invalid(
+                &w_path,
+                format!("weights.{b}"),
+                "missing",
+            ));
+        }
+    }
+    let nv = obj.vertices.len();
+    let mut per_vertex: Vec<Vec<(Option<usize>, f64)>> = vec![Vec::new(); nv];
+    for (b, list) in &mhw.weights {
+        let j = hand_joint.get(b.as_str()).copied();
+        for &(v, w) in list {
+            if v >= nv || !w.is_finite() || w < 0.0 {
+                return Err(HandError::invalid(
+                    &w_path,
+                    format!("weights.{b}"),
+                    format!("bad entry [{v}, {w}]"),
+                ));
+            }
+            per_vertex[v].push((j, w));
+        }
+    }
+    let mut in_region = vec![false; nv];
+    let mut body_vertex = vec![false; nv];
+    for f in &obj.body_faces {
+        for &v in f {
+            body_vertex[v] = true;
+        }
+    }
+    for v in 0..nv {
+        if let Some(&(j, w)) = per_vertex[v].iter().max_by(|a, b| a.1.total_cmp(&b.1)) {
+            in_region[v] = body_vertex[v] && j.is_some() && w > 0.0;
+        }
+    }
+    // Faces fully inside the region, triangulated as fans; compact vertex numbering.
+    let mut remap = vec![u32::MAX; nv];
+    let mut kept: Vec<usize> = Vec::new();
+    let mut faces: Vec<[u32; 3]> = Vec::new();
+    for f in &obj.body_faces {
+        if !f.iter().all(|&v| in_region[v]) {
+            continue;
+        }
+        let mut ids = Vec::with_capacity(f.len());
+        for &v in f {
+            if remap[v] == u32::MAX {
+                remap[v] = kept.len() as u32;
+                kept.push(v);
+            }
+            ids.push(remap[v]);
+        }
+        for k in 1..ids.len() - 1 {
+            faces.push([ids[0], ids[k], ids[k + 1]]);
+        }
+    }
+    if faces.is_empty() {
+        return Err(HandError::invalid(
+            &w_path,
+            "weights",
+            "no right-hand region found",
+        ));
+    }
+    let pos: Vec<DVec3> = kept.iter().map(|&v| local(obj.vertices[v])).collect();
+    let mut weights = Vec::with_capacity(kept.len());
+    let mut dominant = Vec::with_capacity(kept.len());
+    for &v in &kept {
+        let mut acc = [0.0f64; NUM_JOINTS];
+        for &(j, w) in &per_vertex[v] {
+            acc[j.unwrap_or(0)] += w;
+        }
+        let total: f64 = acc.iter().filter(|&&w| w >= 1e-4).sum();
+        let mut list: Vec<(u8, f32)> = Vec::new();
+        for (j, &w) in acc.iter().enumerate() {
+            if w >= 1e-4 {
+                list.push((j as u8, (w / total) as f32));
+            }
+        }
+        let s: f32 = list.iter().map(|p| p.1).sum();
+        for p in &mut list {
+            p.1 /= s;
+        }
+        let dom = list
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |p| p.0 as usize);
+        weights.push(list);
+        dominant.push(dom);
+    }
+
+    // Outward vertex normals (area weighted); flip the winding if it points inwards.
+    let mut normals = vec![DVec3::ZERO; pos.len()];
+    for f in &faces {
+        let [a, b, c] = f.map(|i| pos[i as usize]);
+        let n = (b - a).cross(c - a);
+        for &i in f {
+            normals[i as usize] += n;
+        }
+    }
+    let centroid = pos.iter().copied().sum::<DVec3>() / pos.len() as f64;
+    let outward: f64 = pos
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| n.dot(*p - centroid))
+        .sum();
+    if outward < 0.0 {
+        for f in &mut faces {
+            f.swap(1, 2);
+        }
+        for n in &mut normals {
+            *n = -*n;
+        }
+    }
+    let normals: Vec<DVec3> = normals.iter().map(|n| n.normalize_or_zero()).collect();
+
+    // Joints, tips, limits.
+    let joints: Vec<DVec3> = MH_BONES
+        .iter()
+        .map(|b| head(b).map(local))
+        .collect::<Result<_, _>>()?;
+    let tips: Vec<DVec3> = [3usize, 6, 9, 12, 15]
+        .iter()
+        .map(|&j| tail(MH_BONES[j]).map(local))
+        .collect::<Result<_, _>>()?;
+    let palmar = DVec3::new(0.0, -1.0, 0.0);
+    let palm_target = 0.5 * (joints[4] + joints[10]) * 0.6 - 0.02 * DVec3::Y;
+    let mut limits = Vec::new();
+    let mut pad_dir = vec![palmar; NUM_JOINTS];
+    let mut prior_mean = Vec::new();
+    let mut prior_std = Vec::new();
+    for j in 1..NUM_JOINTS {
+        let b = bone(MH_BONES[j])?;
+        let (h, t) = (local(jpos(&b.head)?), local(jpos(&b.tail)?));
+        let d = (t - h).normalize_or_zero();
+        if d == DVec3::ZERO {
+            return Err(HandError::invalid(
+                &skel_path,
+                format!("bones.{}", MH_BONES[j]),
+                "zero length",
+            ));
+        }
+        let mut a = DVec3::Z;
+        if let Some(pts) = b.rotation_plane.as_ref().and_then(|p| skel.planes.get(p))
+            && pts.len() == 3
+        {
+            let p: Vec<DVec3> = pts
+                .iter()
+                .map(|n| jpos(n).map(local))
+                .collect::<Result<_, _>>()?;
+            let n = (p[1] - p[0]).cross(p[2] - p[0]);
+            let n = n - n.dot(d) * d;
+            if n.length() > 1e-9 {
+                a = n.normalize();
+            }
+        }
+        a = (a - a.dot(d) * d).normalize_or_zero();
+        if a == DVec3::ZERO {
+            a = d.any_orthonormal_vector();
+        }
+        let thumb = j >= 13;
+        let target = if thumb {
+            (palm_target - t).normalize_or_zero()
+        } else {
+            palmar
+        };
+        if a.cross(d).dot(target) < 0.0 {
+            a = -a;
+        }
+        pad_dir[j] = a.cross(d).normalize_or_zero();
+        let ab = d.cross(a);
+        let axes = [a, ab, d];
+        let row = (j - 1) % 3 + if thumb { 3 } else { 0 };
+        let (lo, hi) = LIMITS[row];
+        let mu = [PRIOR_FLEX[row] as f64, 0.0, 0.0];
+        let sig: Vec<f64> = (0..3).map(|k| (hi[k] - lo[k]) as f64 / 4.0).collect();
+        let mean = axes[0] * mu[0] + axes[1] * mu[1] + axes[2] * mu[2];
+        for c in 0..3 {
+            prior_mean.push(mean[c] as f32);
+            let var: f64 = (0..3).map(|k| axes[k][c].powi(2) * sig[k].powi(2)).sum();
+            prior_std.push(var.sqrt() as f32);
+        }
+        limits.push(JointLimit {
+            axes: axes.map(|v| v.as_vec3().to_array()),
+            lower: lo,
+            upper: hi,
+        });
+    }
+
+    // Palm-side vertices: normals facing −y, farthest-point sampled.
+    let palm_cand: Vec<usize> = (0..pos.len())
+        .filter(|&i| normals[i].dot(palmar) > 0.5 && pos[i].x < 0.01)
+        .collect();
+    let palm_vertices = fps(&palm_cand, &pos, 100, palm_target);
+
+    // Contact candidates: per-segment pads (normal along the segment's flexion direction).
+    let mut contact = Vec::new();
+    for j in 0..NUM_JOINTS {
+        let quota = if j == 0 { 15 } else { [2, 4, 7][(j - 1) % 3] };
+        let cand: Vec<usize> = (0..pos.len())
+            .filter(|&i| {
+                dominant[i] == j && normals[i].dot(pad_dir[j]) > 0.5 && (j != 0 || pos[i].x < -0.01)
+            })
+            .collect();
+        let start = if j == 0 {
+            palm_target
+        } else {
+            tips[(j - 1) / 3]
+        };
+        contact.extend(fps(&cand, &pos, quota, start));
+    }
+    contact.sort_unstable();
+
+    // Self-penetration keypoints.
+    let mut kp: Vec<(DVec3, usize, usize)> = Vec::new();
+    for f in [1usize, 4, 7, 10] {
+        kp.push((joints[f] * 0.55, 0, 0));
+    }
+    for (fi, base) in [1usize, 4, 7, 10, 13].iter().enumerate() {
+        let (j1, j2, j3) = (*base, base + 1, base + 2);
+        let tip = tips[fi];
+        kp.push((joints[j1].lerp(joints[j2], 0.5), j1, fi + 1));
+        kp.push((joints[j2].lerp(joints[j3], 0.5), j2, fi + 1));
+        kp.push((joints[j3].lerp(tip, 0.35), j3, fi + 1));
+        kp.push((joints[j3].lerp(tip, 0.8), j3, fi + 1));
+    }
+    let keypoints: Vec<Keypoint> = kp
+        .iter()
+        .map(|&(p, joint, finger)| {
+            let r = pos
+                .iter()
+                .map(|v| (*v - p).length())
+                .fold(f64::INFINITY, f64::min)
+                .max(0.002);
+            Keypoint {
+                position: q3(p),
+                radius: q(r),
+                joint,
+                finger,
+            }
+        })
+        .collect();
+    let mut keypoint_pairs = Vec::new();
+    for i in 0..keypoints.len() {
+        for k in i + 1..keypoints.len() {
+            let (a, b) = (&keypoints[i], &keypoints[k]);
+            let dist = (kp[i].0 - kp[k].0).length() as f32;
+            if a.finger != b.finger && dist > a.radius + b.radius + 0.002 {
+                keypoint_pairs.push((i as u16, k as u16));
+            }
+        }
+    }
+
+    let asset = HandAsset {
+        format_version: FORMAT_VERSION,
+        side: Side::Right,
+        source: "MakeHuman hm08 base.obj + default.mhskel + default_weights.mhw (CC0 1.0), \
+                 see assets/hand/CREDITS.md"
+            .into(),
+        frame: "right hand, wrist-local metres: wrist at origin, fingers along -x, \
+                back of hand +y (palm faces -y), thumb side +z = x cross y"
+            .into(),
+        joint_names: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
+        parents: PARENTS.to_vec(),
+        joints: joints.iter().map(|&p| q3(p)).collect(),
+        tips: tips.iter().map(|&p| q3(p)).collect(),
+        vertices: pos.iter().map(|&p| q3(p)).collect(),
+        faces,
+        weights,
+        limits,
+        palm_vertices: palm_vertices.iter().map(|&i| i as u32).collect(),
+        contact_vertices: contact.iter().map(|&i| i as u32).collect(),
+        keypoints,
+        keypoint_pairs,
+        prior: PosePrior {
+            mean: prior_mean,
+            std: prior_std,
+        },
+        body_wrist_axes: [x, y, z].map(|v| v.as_vec3().to_array()),
+        body_wrist_position: (wrist * MH_SCALE).as_vec3().to_array(),
+    };
+    asset.validate(&obj_path)?;
+    Ok(asset)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regenerates the committed asset from the MakeHuman files (not run by default):
+    /// `MOCHI_MAKEHUMAN_DIR=… cargo test --lib hand::convert -- --ignored`.
+    #[test]
+    #[ignore]
+    fn generate_committed_asset() {
+        let dir = std::env::var("MOCHI_MAKEHUMAN_DIR")
+            .unwrap_or_else(|_| "/work/shared/data/makehuman".into());
+        let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hand");
+        let files = convert_makehuman(Path::new(&dir), &out).unwrap();
+        let a = HandAsset::load(&files[0]).unwrap();
+        eprintln!(
+            "vertices {} faces {} palm {} contact {} keypoints {} pairs {}",
+            a.vertices.len(),
+            a.faces.len(),
+            a.palm_vertices.len(),
+            a.contact_vertices.len(),
+            a.keypoints.len(),
+            a.keypoint_pairs.len()
+        );
+        for (n, j) in a.joint_names.iter().zip(&a.joints) {
+            eprintln!("{n:8} {j:?}");
+        }
+        for (i, l) in a.limits.iter().enumerate() {
+            eprintln!("limit {} axes {:?}", i + 1, l.axes);
+        }
+        for k in &a.keypoints {
+            eprintln!("kp {k:?}");
+        }
+        eprintln!(
+            "body axes {:?} pos {:?}",
+            a.body_wrist_axes, a.body_wrist_position
+        );
+    }
+
+    #[test]
+    fn obj_parser_reads_body_group_and_reports_lines() {
+        let text =
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\ng other\nf 1 2 3\ng body\nf 1/1 2/2 4/3 3/4\n";
+        let obj = parse_obj(Path::new("t.obj"), text).unwrap();
+        assert_eq!(obj.vertices.len(), 4);
+        assert_eq!(obj.body_faces, vec![vec![0, 1, 3, 2]]);
+        let err = parse_obj(Path::new("t.obj"), "v 0 0\n").unwrap_err();
+        assert!(err.to_string().contains("t.obj:1"), "{err}");
+        let err = parse_obj(Path::new("t.obj"), "v 0 0 0\ng body\nf 1 2 9\n").unwrap_err();
+        assert!(err.to_string().contains("t.obj:3"), "{err}");
+    }
+
+    #[test]
+    fn fps_is_spread_and_deterministic() {
+        let pos: Vec<DVec3> = (0..50).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect();
+        let cand: Vec<usize> = (0..50).collect();
+        let s = fps(&cand, &pos, 3, DVec3::ZERO);
+        assert_eq!(s, vec![0, 25, 49]);
+        assert_eq!(fps(&cand[..2], &pos, 3, DVec3::ZERO), vec![0, 1]);
+    }
+
+    /// Writes a tiny synthetic MakeHuman-like hand (one box per bone) into `dir`.
+    /// Fingers point along +z (decimetres), the back of the hand is +y.
+    fn write_fixture(dir: &Path, drop_bone: Option<&str>) {
+        let mut verts: Vec<[f64; 3]> = Vec::new();
+        let mut faces: Vec<[usize; 4]> = Vec::new();
+        let mut weights: BTreeMap<String, Vec<(usize, f64)>> = BTreeMap::new();
+        let mut boxed = |lo: [f64; 3], hi: [f64; 3], bone: &str, verts: &mut Vec<[f64; 3]>| {
+            let base = verts.len();
+            for i in 0..8 {
+                let c = |k: usize| if i & (1 << k) != 0 { hi[k] } else { lo[k] };
+                verts.push([c(0), c(1), c(2)]);
+            }
+            for f in [
+                [0, 4, 6, 2],
+                [1, 3, 7, 5],
+                [0, 1, 5, 4],
+                [2, 6, 7, 3],
+                [0, 2, 3, 1],
+                [4, 5, 7, 6],
+            ] {
+                faces.push(f.map(|k| base + k));
+            }
+            weights
+                .entry(bone.to_string())
+                .or_default()
+                .extend((base..base + 8).map(|v| (v, 1.0)));
+        };
+        let seg = |a: [f64; 3], b: [f64; 3]| {
+            let lo = [0, 1, 2].map(|k| a[k].min(b[k]) - 0.06);
+            let hi = [0, 1, 2].map(|k| a[k].max(b[k]) + 0.06);
+            (lo, hi)
+        };
+        let mut heads: BTreeMap<String, [f64; 3]> = BTreeMap::new();
+        let mut tails: BTreeMap<String, [f64; 3]> = BTreeMap::new();
+        heads.insert("wrist.R".into(), [0.0, 0.0, 0.0]);
+        tails.insert("wrist.R".into(), [0.0, 0.0, 0.3]);
+        let mcp = [
+            (2, 0.3, 1.0),
+            (3, 0.1, 1.05),
+            (4, -0.1, 1.0),
+            (5, -0.3, 0.9),
+        ];
+        for (f, x, z) in mcp {
+            for s in 1..=3 {
+                let a = [x, 0.0, z + 0.3 * (s - 1) as f64];
+                let b = [x, 0.0, z + 0.3 * s as f64];
+                heads.insert(format!("finger{f}-{s}.R"), a);
+                tails.insert(format!("finger{f}-{s}.R"), b);
+            }
+            let m = format!("metacarpal{}.R", f - 1);
+            heads.insert(m.clone(), [0.0, 0.0, 0.3]);
+            tails.insert(m, [x, 0.0, z]);
+        }
+        let thumb = [
+            [0.3, -0.1, 0.2],
+            [0.6, -0.15, 0.5],
+            [0.8, -0.2, 0.8],
+            [0.9, -0.2, 1.0],
+        ];
+        for s in 1..=3 {
+            heads.insert(format!("finger1-{s}.R"), thumb[s - 1]);
+            tails.insert(format!("finger1-{s}.R"), thumb[s]);
+        }
+        boxed([-0.4, -0.12, 0.0], [0.4, 0.12, 0.9], "wrist.R", &mut verts);
+        boxed(
+            [-0.3, -0.1, -1.0],
+            [0.3, 0.1, -0.05],
+            "lowerarm02.R",
+            &mut verts,
+        );
+        for (b, h) in &heads {
+            if b.starts_with("finger") {
+                let (lo, hi) = seg(*h, tails[b]);
+                boxed(lo, hi, b, &mut verts);
+            }
+        }
+        // A metacarpal-weighted box inside the palm: merged into the wrist.
+        boxed(
+            [0.1, -0.05, 0.5],
+            [0.2, 0.05, 0.6],
+            "metacarpal1.R",
+            &mut verts,
+        );
+        let nbody = verts.len();
+        let mut joints = serde_json::Map::new();
+        let mut bones = serde_json::Map::new();
+        for (b, h) in &heads {
+            for (kind, p) in [("head", *h), ("tail", tails[b])] {
+                joints.insert(format!("{b}____{kind}"), serde_json::json!([verts.len()]));
+                verts.push(p);
+            }
+            bones.insert(
+                b.clone(),
+                serde_json::json!({"head": format!("{b}____head"), "tail": format!("{b}____tail"), "parent": null}),
+            );
+        }
+        if let Some(b) = drop_bone {
+            weights.remove(b);
+        }
+        let mut obj = String::from("# fixture\n");
+        for v in &verts {
+            obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+        }
+        obj += "g body\n";
+        for f in &faces {
+            obj += &format!("f {} {} {} {}\n", f[0] + 1, f[1] + 1, f[2] + 1, f[3] + 1);
+        }
+        obj += &format!("g joint-x\nf {} {} {}\n", nbody + 1, nbody + 2, nbody + 3);
+        std::fs::write(dir.join("base.obj"), obj).unwrap();
+        let skel = serde_json::json!({"bones": bones, "joints": joints, "name": "fixture"});
+        std::fs::write(dir.join("default.mhskel"), skel.to_string()).unwrap();
+        let mhw = serde_json::json!({"weights": weights, "license": "CC0"});
+        std::fs::write(dir.join("default_weights.mhw"), mhw.to_string()).unwrap();
+    }
+
+    #[test]
+    fn converts_a_synthetic_fixture() {
+        let dir = tempfile::tempdir().unwrap();
+        write_fixture(dir.path(), None);
+        let out = dir.path().join("out");
+        let files = convert_makehuman(dir.path(), &out).unwrap();
+        assert_eq!(files.len(), 2);
+        assert!(std::fs::read_to_string(&files[1]).unwrap().contains("CC0"));
+        let a = HandAsset::load(&files[0]).unwrap();
+        // Palm + 15 segments + metacarpal box; the forearm box is cut away.
+        assert_eq!(a.vertices.len(), 17 * 8);
+        assert_eq!(a.faces.len(), 17 * 12);
+        assert_eq!(a.joints[0], [0.0; 3]);
+        // The middle MCP (0.1, 0, 1.05) dm lies on −x; index on the thumb side (+z), pinky −z.
+        let len = 0.1 * (0.1f32 * 0.1 + 1.05 * 1.05).sqrt();
+        let m = a.joints[4];
+        assert!(
+            (m[0] + len).abs() < 1e-5 && m[1].abs() < 1e-6 && m[2].abs() < 1e-6,
+            "{m:?}"
+        );
+        assert!(a.joints[1][2] > 0.01 && a.joints[7][2] < -0.01);
+        // Thumb sits palmar (−y) of the palm plane.
+        assert!(a.joints[13][1] < 0.0);
+        // Metacarpal weights went to the wrist: 8 + 8 vertices dominated by joint 0.
+        let wrist = a
+            .weights
+            .iter()
+            .filter(|w| w == &&vec![(0u8, 1.0f32)])
+            .count();
+        assert_eq!(wrist, 16);
+        assert!(!a.palm_vertices.is_empty() && !a.contact_vertices.is_empty());
+        assert!(
+            a.palm_vertices
+                .iter()
+                .all(|&v| a.vertices[v as usize][1] < 0.0)
+        );
+        assert_eq!(a.keypoints.len(), 24);
+    }
+
+    #[test]
+    fn missing_bone_weights_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        write_fixture(dir.path(), Some("finger2-1.R"));
+        let e = build_asset(dir.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("default_weights.mhw") && e.contains("`weights.finger2-1.R`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn missing_directory_names_the_file() {
+        let err = build_asset(Path::new("/nonexistent-mh")).unwrap_err();
+        assert!(err.to_string().contains("base.obj"), "{err}");
+    }
+}
