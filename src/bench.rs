@@ -52,6 +52,11 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
         preprocess,
     ),
     ("key", "computing 10 000 node keys", keys),
+    (
+        "prior",
+        "motion prior on flex: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward), small and mdm",
+        prior,
+    ),
 ];
 
 /// Median of a sample (sorted copy; the mean of the middle two for an even count).
@@ -206,6 +211,23 @@ fn keys(args: &BenchArgs) -> anyhow::Result<BenchResult> {
         median_s: median(&times),
         runs: times.len(),
         extra: BTreeMap::from([("per_key_us".into(), median(&times) / 1e4 * 1e6)]),
+    })
+}
+
+fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::model::{PriorConfig, bench_prior};
+    let small = bench_prior(&PriorConfig::small(), args.runs);
+    let mdm = bench_prior(&PriorConfig::mdm(), args.runs.min(3));
+    Ok(BenchResult {
+        name: "prior".into(),
+        median_s: small.dno_step_s,
+        runs: args.runs.max(1),
+        extra: BTreeMap::from([
+            ("forward_small_s".into(), small.forward_s),
+            ("dno_step_small_s".into(), small.dno_step_s),
+            ("forward_mdm_s".into(), mdm.forward_s),
+            ("dno_step_mdm_s".into(), mdm.dno_step_s),
+        ]),
     })
 }
 

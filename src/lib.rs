@@ -21,6 +21,7 @@ pub mod graph;
 pub mod hand;
 pub mod io;
 pub mod metrics;
+pub mod model;
 pub mod motion;
 pub mod plot;
 pub mod scene;

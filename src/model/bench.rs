@@ -1,0 +1,146 @@
+//! Speed of the prior on the CPU (`flex`): one denoiser forward and one DNO step (SPEC §9, §10).
+
+use super::prior::PriorConfig;
+use super::schedule::{CosineSchedule, ddim_chain};
+use crate::backend::Backend;
+use burn::module::Module;
+use burn::tensor::{Tensor, TensorData};
+use std::time::Instant;
+
+/// The frames of a DNO window (6 s at 20 fps).
+pub const BENCH_FRAMES: usize = 120;
+/// The DDIM steps of a DNO step.
+pub const BENCH_DDIM_STEPS: usize = 10;
+
+/// Median wall-clock seconds of the two measured operations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BenchFigures {
+    /// One denoiser forward, batch 1, 120 frames, no autodiff.
+    pub forward_s: f64,
+    /// One DNO step: the 10-step DDIM chain forward plus backward to dL/dz (parameters frozen
+    /// with `no_grad()`), batch 1, 120 frames, including reading the gradient back.
+    pub dno_step_s: f64,
+}
+
+/// Measure the medians of `runs` (≥ 1, after one warm-up each) forwards and DNO steps of a prior
+/// with `config` (random seeded weights; speed does not depend on them) on flex.
+pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
+    let runs = runs.max(1);
+    let frames = BENCH_FRAMES.min(config.max_frames);
+    let shape = [1, frames, config.feature_dim];
+    let count = frames * config.feature_dim;
+    let input: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.618).sin()).collect();
+    let target: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.271).cos()).collect();
+    let schedule = CosineSchedule::default();
+
+    let device = Backend::Flex.device();
+    let model = config.init(&device, 0);
+    let forward = median(runs, || {
+        let x = Tensor::<3>::from_data(TensorData::new(input.clone(), shape), &device);
+        let y = model.forward(x, &[500]);
+        std::hint::black_box(y.into_data());
+    });
+
+    let ad = device.autodiff();
+    let model = config.init(&ad, 0).no_grad();
+    let target = Tensor::<3>::from_data(TensorData::new(target, shape), &ad);
+    let dno = median(runs, || {
+        let z = Tensor::<3>::from_data(TensorData::new(input.clone(), shape), &ad).require_grad();
+        let x0 = ddim_chain(&model, &schedule, z.clone(), BENCH_DDIM_STEPS);
+        let loss = (x0 - target.clone()).square().sum();
+        let grads = loss.backward();
+        let grad = z.grad(&grads).expect("dL/dz");
+        std::hint::black_box(grad.into_data());
+    });
+
+    BenchFigures {
+        forward_s: forward,
+        dno_step_s: dno,
+    }
+}
+
+/// The median seconds of `runs` calls of `f`, after one untimed warm-up call.
+fn median(runs: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut times: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let mid = times.len() / 2;
+    if times.len() % 2 == 1 {
+        times[mid]
+    } else {
+        0.5 * (times[mid - 1] + times[mid])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bench_runs_on_a_tiny_prior() {
+        let config = PriorConfig {
+            layers: 1,
+            d_model: 16,
+            heads: 2,
+            ff: 32,
+            max_frames: 8,
+            ..PriorConfig::small()
+        };
+        let figures = bench_prior(&config, 1);
+        assert!(figures.forward_s > 0.0 && figures.forward_s.is_finite());
+        assert!(figures.dno_step_s > figures.forward_s);
+    }
+
+    /// Where a DNO step's time goes: the tracked forward chain vs the backward pass.
+    #[test]
+    #[ignore = "timing; run in release"]
+    fn dno_step_breakdown() {
+        let config = PriorConfig::small();
+        let shape = [1, BENCH_FRAMES, config.feature_dim];
+        let count = BENCH_FRAMES * config.feature_dim;
+        let input: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.618).sin()).collect();
+        let schedule = CosineSchedule::default();
+        let ad = Backend::Flex.device().autodiff();
+        let model = config.init(&ad, 0).no_grad();
+        let (mut fwd, mut bwd) = (Vec::new(), Vec::new());
+        for _ in 0..4 {
+            let z =
+                Tensor::<3>::from_data(TensorData::new(input.clone(), shape), &ad).require_grad();
+            let start = Instant::now();
+            let loss = ddim_chain(&model, &schedule, z.clone(), BENCH_DDIM_STEPS)
+                .square()
+                .sum();
+            let _ = loss.to_data();
+            let mid = Instant::now();
+            let grads = loss.backward();
+            let _ = z.grad(&grads).unwrap().into_data();
+            fwd.push(mid.duration_since(start).as_secs_f64());
+            bwd.push(mid.elapsed().as_secs_f64());
+        }
+        println!(
+            "tracked K=10 forward {:?} s, backward {:?} s",
+            &fwd[1..],
+            &bwd[1..]
+        );
+    }
+
+    /// `cargo test --release --lib model::bench -- --ignored --nocapture` prints the figures.
+    #[test]
+    #[ignore = "timing; run in release"]
+    fn bench_small_and_mdm() {
+        for (name, config) in [("small", PriorConfig::small()), ("mdm", PriorConfig::mdm())] {
+            let f = bench_prior(&config, 5);
+            println!(
+                "{name}: forward {:.1} ms, DNO step (K=10) {:.1} ms",
+                f.forward_s * 1e3,
+                f.dno_step_s * 1e3
+            );
+        }
+    }
+}

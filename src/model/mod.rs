@@ -1,0 +1,18 @@
+//! The MDM-style motion prior (SPEC §6): an unconditional transformer denoiser over HumanML3D
+//! 263-d features that predicts x₀, its cosine noise schedule, DDIM sampling and inversion, and
+//! the differentiable DDIM chain that DNO optimises its noise through.
+//!
+//! - [`prior`]: [`PriorConfig`] and the [`Prior`] module (`forward(x_t, t) -> x̂₀`).
+//! - [`schedule`]: [`CosineSchedule`], [`ddim_step`], [`ddim_sample`], [`ddim_chain`],
+//!   [`ddim_invert`].
+//! - [`bench`]: [`bench_prior`], the medians of one forward and one DNO step on flex.
+//!
+//! All tensors are `[batch, frames, features]`; the device is always passed in explicitly.
+
+pub mod bench;
+pub mod prior;
+pub mod schedule;
+
+pub use bench::{BenchFigures, bench_prior};
+pub use prior::{Denoiser, Prior, PriorConfig};
+pub use schedule::{CosineSchedule, ddim_chain, ddim_invert, ddim_sample, ddim_step};
