@@ -35,6 +35,7 @@
 
 pub mod asset;
 pub mod convert;
+pub mod grad;
 pub mod kinematics;
 
 use std::path::PathBuf;
