@@ -2,4 +2,5 @@
 
 pub mod interp;
 pub mod mesh_query;
+pub mod sdf;
 pub mod shapes;

@@ -8,6 +8,7 @@ pub mod load;
 pub mod metrics;
 pub mod noise;
 pub mod preprocess;
+pub mod sdf;
 
 use crate::graph::Registry;
 
@@ -20,6 +21,7 @@ pub fn registry() -> Registry {
         .with::<metrics::Metrics>()
         .with::<noise::Noise>()
         .with::<contacts::Contacts>()
+        .with::<sdf::Sdf>()
         .with::<baseline::SavGol>()
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()

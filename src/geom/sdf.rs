@@ -1,0 +1,582 @@
+//! Baked signed distance field of an object mesh (SPEC §5 "Object SDF"), plus area-weighted
+//! surface point sampling.
+//!
+//! # Design: coarse grid + fine narrow-band bricks
+//!
+//! Exact queries ([`MeshQuery`], parry3d) cost ≈ 1 µs per point, too slow for thousands of points
+//! per grasp candidate per optimisation step, so the field is baked once per mesh:
+//!
+//! - a **coarse dense grid** of signed distances at the nodes `origin + i·voxel`
+//!   (`i ∈ [0, dims)`), covering the mesh bounds plus `padding`, trilinearly interpolated;
+//! - **fine bricks** in the narrow band: every coarse cell that may contain a point with
+//!   `|d| < band` (test: the smallest `|d|` of its 8 corners is below `band + cell diagonal`,
+//!   `d` being 1-Lipschitz) is subdivided into `refine³` fine cells whose `(refine + 1)³` nodes
+//!   are stored as one brick. Neighbouring bricks share bit-identical boundary nodes (positions
+//!   are computed from the global fine index), so inside the band the field is the continuous
+//!   trilinear interpolant of the fine lattice (`voxel / refine`). The field jumps (by the coarse
+//!   interpolation error, ≪ 1 mm for the default parameters) only where a bricked cell meets an
+//!   unbricked one, i.e. at least `band` away from the surface.
+//!
+//! Node values are exact signed distances from [`MeshQuery::signed_distance`] (negative inside;
+//! the sign comes from parry3d's pseudo-normals for watertight meshes and from the generalised
+//! winding number otherwise, so open meshes get a robust sign too).
+//!
+//! The bake is parallel (rayon over z-slices of the coarse grid, then over bricks); every value
+//! is computed independently at a position that does not depend on the schedule, so the result
+//! is byte-identical for any thread count.
+//!
+//! **Size cap.** When the coarse grid alone would exceed `max_cells` nodes, or coarse nodes plus
+//! brick nodes would, `voxel` is multiplied by 1.25 and the bake starts again (the fine voxel
+//! `voxel / refine` grows with it); the voxel actually used is [`SdfGrid::voxel`].
+//!
+//! **Outside the grid box** the field is `sample(c) + |p − c|`, `c` the point clamped to the box
+//! (a lower bound-like continuation that stays continuous across the box); its gradient is the
+//! exact gradient of that expression: `(p − c)/|p − c|` along the clamped axes, the interpolant's
+//! derivative along the others.
+
+use glam::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::geom::mesh_query::{MeshQuery, MeshQueryError};
+use crate::scene::Mesh;
+
+/// Marker of a coarse cell without a fine brick.
+const NO_BRICK: u32 = u32::MAX;
+
+/// Parameters of [`SdfGrid::bake`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct SdfParams {
+    /// Coarse grid spacing, metres (default 8 mm).
+    pub voxel: f32,
+    /// Margin around the mesh bounds covered by the grid, metres (default 5 cm).
+    pub padding: f32,
+    /// Fine subdivisions per coarse cell in the narrow band (default 4 → 2 mm); 1 disables the
+    /// bricks.
+    pub refine: u32,
+    /// Half-width of the narrow band covered by fine bricks, metres (default 1 cm); 0 disables
+    /// the bricks.
+    pub band: f32,
+    /// Cap on stored values (coarse nodes + brick nodes), default 4 M (16 MB); exceeding it
+    /// coarsens `voxel` by 1.25× until it fits (see the module documentation).
+    pub max_cells: usize,
+}
+
+impl Default for SdfParams {
+    fn default() -> Self {
+        Self {
+            voxel: 0.008,
+            padding: 0.05,
+            refine: 4,
+            band: 0.01,
+            max_cells: 4_000_000,
+        }
+    }
+}
+
+/// Why an SDF could not be baked or loaded.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum SdfError {
+    /// The mesh is empty, degenerate or invalid.
+    #[error("cannot bake an SDF: {0}")]
+    Mesh(#[from] MeshQueryError),
+    /// A parameter is out of range.
+    #[error("invalid SDF parameter `{name}`: {reason}")]
+    Params {
+        /// The parameter (kebab-case).
+        name: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Even coarsened, the grid does not fit in `max-cells`.
+    #[error("the SDF grid does not fit in max-cells = {max_cells} values")]
+    TooLarge {
+        /// The cap.
+        max_cells: usize,
+    },
+    /// A (deserialised) grid is inconsistent.
+    #[error("invalid SDF grid: {0}")]
+    Invalid(String),
+}
+
+/// Serialised form of [`SdfGrid`], validated on load.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+struct SdfGridRaw {
+    origin: Vec3,
+    voxel: f32,
+    dims: [u32; 3],
+    values: Vec<f32>,
+    refine: u32,
+    brick_of_cell: Vec<u32>,
+    bricks: Vec<f32>,
+}
+
+/// A baked signed distance field (see the module documentation); a cacheable step output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SdfGridRaw", into = "SdfGridRaw")]
+pub struct SdfGrid {
+    origin: Vec3,
+    voxel: f32,
+    dims: [u32; 3],
+    /// Coarse node values, x fastest: `values[x + nx·(y + ny·z)]`.
+    values: Vec<f32>,
+    refine: u32,
+    /// Per coarse cell (x fastest, `(nx−1)·(ny−1)·(nz−1)`), its brick slot or [`NO_BRICK`];
+    /// empty when there are no bricks.
+    brick_of_cell: Vec<u32>,
+    /// Brick node values, `(refine+1)³` per brick, x fastest within a brick.
+    bricks: Vec<f32>,
+}
+
+impl From<SdfGrid> for SdfGridRaw {
+    fn from(g: SdfGrid) -> Self {
+        Self {
+            origin: g.origin,
+            voxel: g.voxel,
+            dims: g.dims,
+            values: g.values,
+            refine: g.refine,
+            brick_of_cell: g.brick_of_cell,
+            bricks: g.bricks,
+        }
+    }
+}
+
+impl TryFrom<SdfGridRaw> for SdfGrid {
+    type Error = SdfError;
+
+    fn try_from(r: SdfGridRaw) -> Result<Self, SdfError> {
+        let bad = |s: &str| Err(SdfError::Invalid(s.to_string()));
+        if !r.origin.is_finite() || !r.voxel.is_finite() || r.voxel <= 0.0 {
+            return bad("origin and voxel must be finite, voxel > 0");
+        }
+        if r.dims.iter().any(|&d| d < 2) {
+            return bad("every dimension needs at least 2 nodes");
+        }
+        let nodes = r
+            .dims
+            .iter()
+            .try_fold(1usize, |a, &d| a.checked_mul(d as usize));
+        if nodes != Some(r.values.len()) {
+            return bad("values.len() does not match dims");
+        }
+        if r.refine == 0 || r.refine > 64 {
+            return bad("refine must be in 1..=64");
+        }
+        let per = ((r.refine + 1) as usize).pow(3);
+        if r.brick_of_cell.is_empty() {
+            if !r.bricks.is_empty() {
+                return bad("bricks without a cell map");
+            }
+        } else {
+            let cells: usize = r.dims.iter().map(|&d| d as usize - 1).product();
+            if r.brick_of_cell.len() != cells || !r.bricks.len().is_multiple_of(per) {
+                return bad("brick map or brick storage has the wrong size");
+            }
+            let n = r.bricks.len() / per;
+            if r.brick_of_cell
+                .iter()
+                .any(|&b| b != NO_BRICK && b as usize >= n)
+            {
+                return bad("brick index out of range");
+            }
+        }
+        Ok(Self {
+            origin: r.origin,
+            voxel: r.voxel,
+            dims: r.dims,
+            values: r.values,
+            refine: r.refine,
+            brick_of_cell: r.brick_of_cell,
+            bricks: r.bricks,
+        })
+    }
+}
+
+impl SdfGrid {
+    /// Bake the SDF of `mesh` (object frame) with `params` (see the module documentation).
+    pub fn bake(mesh: &Mesh, params: &SdfParams) -> Result<Self, SdfError> {
+        let p = *params;
+        let positive = |name, v: f32| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SdfError::Params {
+                    name,
+                    reason: format!("must be a positive number, got {v}"),
+                })
+            }
+        };
+        positive("voxel", p.voxel)?;
+        if !(p.padding.is_finite() && p.padding >= 0.0) {
+            return Err(SdfError::Params {
+                name: "padding",
+                reason: format!("must be ≥ 0, got {}", p.padding),
+            });
+        }
+        if !(p.band.is_finite() && p.band >= 0.0) {
+            return Err(SdfError::Params {
+                name: "band",
+                reason: format!("must be ≥ 0, got {}", p.band),
+            });
+        }
+        if p.refine == 0 || p.refine > 64 {
+            return Err(SdfError::Params {
+                name: "refine",
+                reason: format!("must be in 1..=64, got {}", p.refine),
+            });
+        }
+        if p.max_cells < 8 {
+            return Err(SdfError::Params {
+                name: "max-cells",
+                reason: format!("must be ≥ 8, got {}", p.max_cells),
+            });
+        }
+        let query = MeshQuery::new(mesh)?;
+        let (lo, hi) = query.bounds();
+        let lo = lo - Vec3::splat(p.padding);
+        let hi = hi + Vec3::splat(p.padding);
+        let mut voxel = p.voxel;
+        for _ in 0..200 {
+            let ext = (hi - lo) / voxel;
+            let dims = ext
+                .to_array()
+                .map(|e| (e.ceil().max(1.0) as u64).saturating_add(1));
+            let nodes = dims.iter().fold(1u64, |a, &d| a.saturating_mul(d));
+            if nodes > p.max_cells as u64 || dims.iter().any(|&d| d > u32::MAX as u64 / 2) {
+                voxel *= 1.25;
+                continue;
+            }
+            let dims = dims.map(|d| d as u32);
+            // Centre the grid on the padded bounds.
+            let span = Vec3::new(
+                (dims[0] - 1) as f32,
+                (dims[1] - 1) as f32,
+                (dims[2] - 1) as f32,
+            ) * voxel;
+            let origin = (lo + hi) * 0.5 - span * 0.5;
+            if let Some(grid) = Self::bake_at(&query, origin, voxel, dims, &p) {
+                return Ok(grid);
+            }
+            voxel *= 1.25;
+        }
+        Err(SdfError::TooLarge {
+            max_cells: p.max_cells,
+        })
+    }
+
+    /// One bake attempt; `None` when the bricks push the total over `max_cells`.
+    fn bake_at(
+        query: &MeshQuery,
+        origin: Vec3,
+        voxel: f32,
+        dims: [u32; 3],
+        p: &SdfParams,
+    ) -> Option<Self> {
+        let [nx, ny, nz] = dims.map(|d| d as usize);
+        let mut values = vec![0.0f32; nx * ny * nz];
+        values
+            .par_chunks_mut(nx * ny)
+            .enumerate()
+            .for_each(|(z, slice)| {
+                for y in 0..ny {
+                    for x in 0..nx {
+                        let q = origin + Vec3::new(x as f32, y as f32, z as f32) * voxel;
+                        slice[x + nx * y] = query.signed_distance(q);
+                    }
+                }
+            });
+
+        let refine = p.refine;
+        if refine == 1 || p.band <= 0.0 {
+            return Some(Self {
+                origin,
+                voxel,
+                dims,
+                values,
+                refine: 1,
+                brick_of_cell: Vec::new(),
+                bricks: Vec::new(),
+            });
+        }
+        let (cx, cy, cz) = (nx - 1, ny - 1, nz - 1);
+        let reach = p.band + voxel * 3f32.sqrt();
+        let mut brick_of_cell = vec![NO_BRICK; cx * cy * cz];
+        let mut cells: Vec<[usize; 3]> = Vec::new();
+        for z in 0..cz {
+            for y in 0..cy {
+                for x in 0..cx {
+                    let mut m = f32::INFINITY;
+                    for k in 0..8 {
+                        let (i, j, l) = (x + (k & 1), y + ((k >> 1) & 1), z + (k >> 2));
+                        m = m.min(values[i + nx * (j + ny * l)].abs());
+                    }
+                    if m < reach {
+                        brick_of_cell[x + cx * (y + cy * z)] = cells.len() as u32;
+                        cells.push([x, y, z]);
+                    }
+                }
+            }
+        }
+        let n1 = refine as usize + 1;
+        let per = n1 * n1 * n1;
+        if cells.len().saturating_mul(per).saturating_add(values.len()) > p.max_cells {
+            return None;
+        }
+        let fine = voxel / refine as f32;
+        let mut bricks = vec![0.0f32; cells.len() * per];
+        bricks
+            .par_chunks_mut(per)
+            .zip(cells.par_iter())
+            .for_each(|(brick, &[x, y, z])| {
+                let r = refine as usize;
+                for l in 0..n1 {
+                    for j in 0..n1 {
+                        for i in 0..n1 {
+                            let g = Vec3::new(
+                                (x * r + i) as f32,
+                                (y * r + j) as f32,
+                                (z * r + l) as f32,
+                            );
+                            brick[i + n1 * (j + n1 * l)] = query.signed_distance(origin + g * fine);
+                        }
+                    }
+                }
+            });
+        Some(Self {
+            origin,
+            voxel,
+            dims,
+            values,
+            refine,
+            brick_of_cell,
+            bricks,
+        })
+    }
+
+    /// Position of node `(0, 0, 0)`, object frame.
+    pub fn origin(&self) -> Vec3 {
+        self.origin
+    }
+
+    /// Coarse spacing actually used (after any coarsening), metres.
+    pub fn voxel(&self) -> f32 {
+        self.voxel
+    }
+
+    /// Spacing of the fine bricks, metres (`voxel` when there are none).
+    pub fn fine_voxel(&self) -> f32 {
+        self.voxel / self.refine as f32
+    }
+
+    /// Coarse node counts per axis.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    /// Coarse node values, x fastest.
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
+    /// Number of fine bricks.
+    pub fn brick_count(&self) -> usize {
+        let n1 = self.refine as usize + 1;
+        self.bricks.len() / (n1 * n1 * n1)
+    }
+
+    /// Approximate heap size of the grid, bytes.
+    pub fn memory_bytes(&self) -> usize {
+        4 * (self.values.len() + self.brick_of_cell.len() + self.bricks.len())
+    }
+
+    /// Far corner of the grid box.
+    fn upper(&self) -> Vec3 {
+        self.origin
+            + Vec3::new(
+                (self.dims[0] - 1) as f32,
+                (self.dims[1] - 1) as f32,
+                (self.dims[2] - 1) as f32,
+            ) * self.voxel
+    }
+
+    /// Interpolated signed distance at `p` (metres, negative inside; NaN for a non-finite `p`).
+    pub fn sample(&self, p: Vec3) -> f32 {
+        self.sample_with_gradient(p).0
+    }
+
+    /// Gradient of [`Self::sample`] at `p` (NaN for a non-finite `p`).
+    pub fn gradient(&self, p: Vec3) -> Vec3 {
+        self.sample_with_gradient(p).1
+    }
+
+    /// Value and analytic gradient of the interpolant at `p` (outside the grid box: see the
+    /// module documentation).
+    pub fn sample_with_gradient(&self, p: Vec3) -> (f32, Vec3) {
+        if !p.is_finite() {
+            return (f32::NAN, Vec3::NAN);
+        }
+        let c = p.clamp(self.origin, self.upper());
+        let (v, g) = self.inside_box(c);
+        let o = p - c;
+        let len = o.length();
+        if len <= 0.0 {
+            return (v, g);
+        }
+        let dir = o / len;
+        let pick = |k: usize| if o[k] != 0.0 { dir[k] } else { g[k] };
+        (v + len, Vec3::new(pick(0), pick(1), pick(2)))
+    }
+
+    /// Interpolant and gradient at a point of the grid box.
+    fn inside_box(&self, p: Vec3) -> (f32, Vec3) {
+        let u = (p - self.origin) / self.voxel;
+        let [nx, ny, nz] = self.dims.map(|d| d as usize);
+        let cell = |t: f32, n: usize| (t.floor().max(0.0) as usize).min(n - 2);
+        let (x, y, z) = (cell(u.x, nx), cell(u.y, ny), cell(u.z, nz));
+        let f = u - Vec3::new(x as f32, y as f32, z as f32);
+        if !self.brick_of_cell.is_empty() {
+            let b = self.brick_of_cell[x + (nx - 1) * (y + (ny - 1) * z)];
+            if b != NO_BRICK {
+                let r = self.refine as usize;
+                let n1 = r + 1;
+                let per = n1 * n1 * n1;
+                let brick = &self.bricks[b as usize * per..(b as usize + 1) * per];
+                let fu = f * r as f32;
+                let sub = |t: f32| (t.floor().max(0.0) as usize).min(r - 1);
+                let (i, j, l) = (sub(fu.x), sub(fu.y), sub(fu.z));
+                let ff = fu - Vec3::new(i as f32, j as f32, l as f32);
+                let at = |a: usize, b: usize, c: usize| brick[a + n1 * (b + n1 * c)];
+                let corners = [
+                    at(i, j, l),
+                    at(i + 1, j, l),
+                    at(i, j + 1, l),
+                    at(i + 1, j + 1, l),
+                    at(i, j, l + 1),
+                    at(i + 1, j, l + 1),
+                    at(i, j + 1, l + 1),
+                    at(i + 1, j + 1, l + 1),
+                ];
+                let (v, g) = trilinear(&corners, ff);
+                return (v, g * (r as f32 / self.voxel));
+            }
+        }
+        let at = |a: usize, b: usize, c: usize| self.values[a + nx * (b + ny * c)];
+        let corners = [
+            at(x, y, z),
+            at(x + 1, y, z),
+            at(x, y + 1, z),
+            at(x + 1, y + 1, z),
+            at(x, y, z + 1),
+            at(x + 1, y, z + 1),
+            at(x, y + 1, z + 1),
+            at(x + 1, y + 1, z + 1),
+        ];
+        let (v, g) = trilinear(&corners, f);
+        (v, g / self.voxel)
+    }
+}
+
+/// Trilinear value and gradient (w.r.t. the unit-cell coordinates `f ∈ [0, 1]³`) of corner values
+/// ordered `(x, y, z)` bits `0..8`, x fastest.
+fn trilinear(c: &[f32; 8], f: Vec3) -> (f32, Vec3) {
+    let (fx, fy, fz) = (f.x, f.y, f.z);
+    // Along x.
+    let c00 = c[0] + (c[1] - c[0]) * fx;
+    let c10 = c[2] + (c[3] - c[2]) * fx;
+    let c01 = c[4] + (c[5] - c[4]) * fx;
+    let c11 = c[6] + (c[7] - c[6]) * fx;
+    // Along y.
+    let c0 = c00 + (c10 - c00) * fy;
+    let c1 = c01 + (c11 - c01) * fy;
+    let v = c0 + (c1 - c0) * fz;
+    let dz = c1 - c0;
+    let dy = (c10 - c00) * (1.0 - fz) + (c11 - c01) * fz;
+    let dx0 = (c[1] - c[0]) * (1.0 - fy) + (c[3] - c[2]) * fy;
+    let dx1 = (c[5] - c[4]) * (1.0 - fy) + (c[7] - c[6]) * fy;
+    let dx = dx0 * (1.0 - fz) + dx1 * fz;
+    (v, Vec3::new(dx, dy, dz))
+}
+
+/// `n` points on the surface of `mesh`, area-weighted, with the unit normals of their faces
+/// (counter-clockwise = outward); deterministic per `seed`. Faces with invalid indices, non-finite
+/// vertices or zero area are skipped; an empty result means there is no usable face (or `n = 0`).
+pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Vec<(Vec3, Vec3)> {
+    let nv = mesh.vertices.len();
+    let mut tris: Vec<[Vec3; 3]> = Vec::new();
+    let mut cumulative: Vec<f64> = Vec::new();
+    let mut total = 0.0f64;
+    for f in &mesh.faces {
+        if f.iter().any(|&i| i as usize >= nv) {
+            continue;
+        }
+        let t = f.map(|i| mesh.vertices[i as usize]);
+        if t.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        let area = 0.5
+            * (t[1].as_dvec3() - t[0].as_dvec3())
+                .cross(t[2].as_dvec3() - t[0].as_dvec3())
+                .length();
+        if !(area > 0.0 && area.is_finite()) {
+            continue;
+        }
+        total += area;
+        tris.push(t);
+        cumulative.push(total);
+    }
+    if tris.is_empty() || n == 0 {
+        return Vec::new();
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let target = rng.random::<f64>() * total;
+            let k = cumulative
+                .partition_point(|&c| c <= target)
+                .min(tris.len() - 1);
+            let [a, b, c] = tris[k];
+            let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
+            let s = r1.sqrt();
+            let point = a * (1.0 - s) + b * (s * (1.0 - r2)) + c * (s * r2);
+            let normal = (b - a).cross(c - a).normalize_or(Vec3::Y);
+            (point, normal)
+        })
+        .collect()
+}
+
+/// Microbenchmark: queries per second of [`SdfGrid::sample_with_gradient`] on one thread, over
+/// `n` deterministic pseudo-random points in the grid box (timing only; no assertion on it).
+pub fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
+    let n = n.max(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5df);
+    let (lo, hi) = (grid.origin, grid.upper());
+    let pts: Vec<Vec3> = (0..n)
+        .map(|_| {
+            let t = Vec3::new(rng.random(), rng.random(), rng.random());
+            lo + (hi - lo) * t
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let mut acc = 0.0f32;
+    for &p in &pts {
+        let (v, g) = grid.sample_with_gradient(std::hint::black_box(p));
+        acc += v + g.x;
+    }
+    std::hint::black_box(acc);
+    let secs = start.elapsed().as_secs_f64();
+    if secs > 0.0 {
+        n as f64 / secs
+    } else {
+        f64::INFINITY
+    }
+}
+
+#[cfg(test)]
+#[path = "sdf_tests.rs"]
+mod tests;
