@@ -53,6 +53,11 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
     ),
     ("key", "computing 10 000 node keys", keys),
     (
+        "hand",
+        "hand kinematics forward + backward (exact VJP): full mesh, and 80 contact vertices + 24 keypoints",
+        hand,
+    ),
+    (
         "prior",
         "motion prior on flex: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward), small and mdm",
         prior,
@@ -211,6 +216,20 @@ fn keys(args: &BenchArgs) -> anyhow::Result<BenchResult> {
         median_s: median(&times),
         runs: times.len(),
         extra: BTreeMap::from([("per_key_us".into(), median(&times) / 1e4 * 1e6)]),
+    })
+}
+
+fn hand(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::hand::asset::{HandAsset, Side};
+    let asset = HandAsset::builtin(Side::Right)?;
+    let iters = 200 * args.runs.max(1);
+    let full = crate::hand::grad::bench_vjp(&asset, iters);
+    let sparse = crate::hand::grad::bench_vjp_sparse(&asset, iters);
+    Ok(BenchResult {
+        name: "hand".into(),
+        median_s: sparse,
+        runs: iters,
+        extra: BTreeMap::from([("full_mesh_s".into(), full), ("sparse_s".into(), sparse)]),
     })
 }
 
