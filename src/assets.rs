@@ -28,12 +28,7 @@ pub const STALL_FRAMES: std::ops::Range<usize> = 90..96;
 
 /// An axis-aligned box mesh centred at the origin with the given full extents.
 pub fn box_mesh(size: Vec3) -> Mesh {
-    let mut m = Mesh {
-        vertices: Vec::new(),
-        faces: Vec::new(),
-    };
-    crate::geom::shapes::add_box(&mut m, Vec3::ZERO, size);
-    m
+    crate::geom::shapes::centered_box(size * 0.5)
 }
 
 /// Build the demo scene from a metre-scaled CMU BVH clip and write it under `out`.

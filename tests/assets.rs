@@ -1,4 +1,4 @@
-//! The committed assets load and validate without `../shared`.
+//! The committed assets load and validate on a fresh clone (no open-data folder needed).
 
 use std::path::Path;
 

@@ -9,30 +9,7 @@ use crate::io::mesh::read_mesh;
 
 /// The axis-aligned box `[-h, h]³` as 8 vertices and 12 outward triangles.
 fn box_mesh(h: Vec3) -> Mesh {
-    let vertices = (0..8)
-        .map(|i| {
-            Vec3::new(
-                if i & 1 == 0 { -h.x } else { h.x },
-                if i & 2 == 0 { -h.y } else { h.y },
-                if i & 4 == 0 { -h.z } else { h.z },
-            )
-        })
-        .collect();
-    let faces = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    Mesh { vertices, faces }
+    crate::geom::shapes::centered_box(h)
 }
 
 fn asset(name: &str) -> Mesh {

@@ -136,6 +136,17 @@ fn add_legs(m: &mut Mesh, sx: f32, sz: f32, h: f32, leg: f32) {
     }
 }
 
+/// A closed box centred at the origin with half extents `half` (8 vertices, 12 outward
+/// triangles).
+pub fn centered_box(half: Vec3) -> Mesh {
+    let mut m = Mesh {
+        vertices: Vec::new(),
+        faces: Vec::new(),
+    };
+    add_box(&mut m, Vec3::ZERO, half * 2.0);
+    m
+}
+
 /// Append a closed box centred at `c` with full extents `s` (counter-clockwise from outside).
 pub fn add_box(m: &mut Mesh, c: Vec3, s: Vec3) {
     let base = m.vertices.len() as u32;

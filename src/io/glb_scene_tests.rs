@@ -65,30 +65,8 @@ pub(crate) fn synthetic_scene(persons: usize, frames: usize) -> Scene {
             translation: Vec3::new(0.02 * t as f32, 0.9, 0.5),
         })
         .collect();
-    let (x, y, z) = (0.25, 0.15, 0.175);
-    let vertices = (0..8)
-        .map(|k| {
-            Vec3::new(
-                if k & 1 == 0 { -x } else { x },
-                if k & 2 == 0 { -y } else { y },
-                if k & 4 == 0 { -z } else { z },
-            )
-        })
-        .collect();
-    let faces = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
+    let crate::scene::Mesh { vertices, faces } =
+        crate::geom::shapes::centered_box(Vec3::new(0.25, 0.15, 0.175));
     Scene {
         fps: 30.0,
         persons,

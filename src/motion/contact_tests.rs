@@ -8,30 +8,7 @@ const FPS: f64 = 30.0;
 
 /// The box `[-h, h]³` (8 vertices, 12 outward triangles).
 fn box_mesh(h: f32) -> Mesh {
-    let vertices = (0..8)
-        .map(|i| {
-            Vec3::new(
-                if i & 1 == 0 { -h } else { h },
-                if i & 2 == 0 { -h } else { h },
-                if i & 4 == 0 { -h } else { h },
-            )
-        })
-        .collect();
-    let faces = vec![
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    Mesh { vertices, faces }
+    crate::geom::shapes::centered_box(Vec3::splat(h))
 }
 
 /// A 22-joint person whose joints all sit at `rest`, except the wrists given per frame.

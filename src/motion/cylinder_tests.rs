@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::motion::contact::Interaction;
-use crate::scene::{Mesh, NUM_BODY_JOINTS, Pose};
+use crate::scene::{NUM_BODY_JOINTS, Pose};
 
 fn near(a: Vec3, b: Vec3) -> bool {
     a.distance(b) < 1e-5
@@ -315,31 +315,7 @@ fn repulsion_handles_coincident_cylinders() {
 fn repulsion_on_a_mesh_slides_along_the_surface() {
     // Four hands on the top face (y = 0.2) of a box, arms pointing up.
     let h = 0.2;
-    let mesh = Mesh {
-        vertices: (0..8)
-            .map(|i| {
-                Vec3::new(
-                    if i & 1 == 0 { -h } else { h },
-                    if i & 2 == 0 { -h } else { h },
-                    if i & 4 == 0 { -h } else { h },
-                )
-            })
-            .collect(),
-        faces: vec![
-            [0, 2, 1],
-            [1, 2, 3],
-            [4, 5, 6],
-            [5, 7, 6],
-            [0, 1, 4],
-            [1, 5, 4],
-            [2, 6, 3],
-            [3, 6, 7],
-            [0, 4, 2],
-            [2, 4, 6],
-            [1, 3, 5],
-            [3, 7, 5],
-        ],
-    };
+    let mesh = crate::geom::shapes::centered_box(Vec3::splat(h));
     let q = MeshQuery::new(&mesh).unwrap();
     let up = Vec3::new(0.0, 0.3, 0.0);
     let mut arms: Vec<ArmCylinder> = [(-0.03, 0.0), (0.03, 0.01), (0.0, 0.04), (0.01, -0.03)]
