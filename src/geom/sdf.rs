@@ -451,32 +451,12 @@ impl SdfGrid {
                 let sub = |t: f32| (t.floor().max(0.0) as usize).min(r - 1);
                 let (i, j, l) = (sub(fu.x), sub(fu.y), sub(fu.z));
                 let ff = fu - Vec3::new(i as f32, j as f32, l as f32);
-                let at = |a: usize, b: usize, c: usize| brick[a + n1 * (b + n1 * c)];
-                let corners = [
-                    at(i, j, l),
-                    at(i + 1, j, l),
-                    at(i, j + 1, l),
-                    at(i + 1, j + 1, l),
-                    at(i, j, l + 1),
-                    at(i + 1, j, l + 1),
-                    at(i, j + 1, l + 1),
-                    at(i + 1, j + 1, l + 1),
-                ];
+                let corners = cell_corners(|a, b, c| brick[a + n1 * (b + n1 * c)], i, j, l);
                 let (v, g) = trilinear(&corners, ff);
                 return (v, g * (r as f32 / self.voxel));
             }
         }
-        let at = |a: usize, b: usize, c: usize| self.values[a + nx * (b + ny * c)];
-        let corners = [
-            at(x, y, z),
-            at(x + 1, y, z),
-            at(x, y + 1, z),
-            at(x + 1, y + 1, z),
-            at(x, y, z + 1),
-            at(x + 1, y, z + 1),
-            at(x, y + 1, z + 1),
-            at(x + 1, y + 1, z + 1),
-        ];
+        let corners = cell_corners(|a, b, c| self.values[a + nx * (b + ny * c)], x, y, z);
         let (v, g) = trilinear(&corners, f);
         (v, g / self.voxel)
     }
@@ -484,6 +464,21 @@ impl SdfGrid {
 
 /// Trilinear value and gradient (w.r.t. the unit-cell coordinates `f ∈ [0, 1]³`) of corner values
 /// ordered `(x, y, z)` bits `0..8`, x fastest.
+/// The 8 node values of the cell with lowest corner `(i, j, l)`, in the order [`trilinear`]
+/// expects (x fastest, then y, then z).
+fn cell_corners(at: impl Fn(usize, usize, usize) -> f32, i: usize, j: usize, l: usize) -> [f32; 8] {
+    [
+        at(i, j, l),
+        at(i + 1, j, l),
+        at(i, j + 1, l),
+        at(i + 1, j + 1, l),
+        at(i, j, l + 1),
+        at(i + 1, j, l + 1),
+        at(i, j + 1, l + 1),
+        at(i + 1, j + 1, l + 1),
+    ]
+}
+
 fn trilinear(c: &[f32; 8], f: Vec3) -> (f32, Vec3) {
     let (fx, fy, fz) = (f.x, f.y, f.z);
     // Along x.

@@ -290,11 +290,9 @@ impl ModuleMapper for SeededInit {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use burn::module::Module;
-
-    fn tiny() -> PriorConfig {
+impl PriorConfig {
+    /// A tiny model for tests: 1 layer, d 16, 2 heads, ff 32, 8 frames.
+    pub(crate) fn tiny() -> Self {
         PriorConfig {
             layers: 1,
             d_model: 16,
@@ -304,6 +302,16 @@ mod tests {
             feature_dim: FEATURE_DIM,
             max_frames: 8,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::module::Module;
+
+    fn tiny() -> PriorConfig {
+        PriorConfig::tiny()
     }
 
     fn values(x: Tensor<3>) -> Vec<f32> {

@@ -210,15 +210,7 @@ mod tests {
     }
 
     fn tiny() -> PriorConfig {
-        PriorConfig {
-            layers: 1,
-            d_model: 16,
-            heads: 2,
-            ff: 32,
-            dropout: 0.0,
-            feature_dim: FEATURE_DIM,
-            max_frames: 8,
-        }
+        PriorConfig::tiny()
     }
 
     /// The Bayes-optimal denoiser of data ~ N(0, σ² I): x̂₀ = √ᾱ σ² / (ᾱ σ² + 1 − ᾱ) · x_t.
