@@ -18,6 +18,7 @@ pub mod config;
 pub mod features;
 pub mod geom;
 pub mod graph;
+pub mod grasp;
 pub mod hand;
 pub mod io;
 pub mod metrics;
