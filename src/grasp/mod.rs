@@ -2,7 +2,22 @@
 //! MANO-compatible hand against the object's SDF.
 //!
 //! - [`types`]: the result ([`Grasps`], [`PhaseGrasp`], [`EnergyTerms`]).
+//! - [`volume`]: the hand volume (keypoint spheres + finger capsules) and the surface-sample grid.
+//! - [`energy`]: the energy terms and their gradient w.r.t. `h`.
+//! - [`optimize`]: the DexGraspNet annealing of one candidate.
+//! - [`batch`]: one phase's batch (frames × wrist perturbations), init and result choice.
+//! - [`setup`]: a phase's cylinders, the bad-input checks and fallbacks, the whole scene.
 
+pub mod batch;
+pub mod energy;
+pub mod optimize;
+pub mod setup;
 pub mod types;
+pub mod volume;
 
-pub use types::{EnergyTerms, GraspInit, Grasps, PhaseGrasp};
+pub use types::{EnergyTerms, GraspInit, GraspNote, Grasps, NoteKind, PhaseGrasp};
+
+#[cfg(test)]
+mod energy_tests;
+#[cfg(test)]
+mod tests;

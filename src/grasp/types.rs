@@ -56,7 +56,8 @@ pub struct PhaseGrasp {
     pub h: Vec<f32>,
     /// The energy terms of `h` with the object unperturbed.
     pub energy: EnergyTerms,
-    /// The candidate vertex indices of the final contact points.
+    /// The candidate vertex indices of the final contact points: hand-mesh vertex indices, each
+    /// one of the asset's `contact_vertices`.
     pub contacts: Vec<u32>,
     /// `w̄`, the mean inlier input wrist, object frame.
     pub mean_wrist: Vec3,
@@ -86,6 +87,34 @@ pub struct Grasps {
     pub candidates: usize,
     /// Optimisation steps per candidate.
     pub steps: usize,
+    /// Phases that were skipped or needed a fallback, with the reason.
+    #[serde(default)]
+    pub notes: Vec<GraspNote>,
+}
+
+/// What happened to a phase that could not be optimised as specified.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NoteKind {
+    /// Not optimised (e.g. fewer than 3 frames); no [`PhaseGrasp`] for it.
+    Skipped,
+    /// The cylinder axis missed the object; the cylinders were moved onto the surface.
+    CylinderMoved,
+}
+
+/// A recorded skip or fallback of one phase.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GraspNote {
+    /// Person index.
+    pub person: usize,
+    /// Hand.
+    pub hand: Hand,
+    /// Phase index.
+    pub phase: usize,
+    /// Skip or fallback.
+    pub kind: NoteKind,
+    /// Human-readable reason.
+    pub message: String,
 }
 
 impl Grasps {

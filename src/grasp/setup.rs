@@ -1,0 +1,344 @@
+//! The whole scene: cylinders of every (person, hand, contact phase), the bad-input checks and
+//! fallbacks, and one batch optimisation per phase.
+//!
+//! - **Too few frames**: a phase whose batch frames (its observed frames, or all its contact
+//!   frames when none was observed) number fewer than `min-frames` (3) is skipped with a
+//!   `tracing::warn!` and a [`NoteKind::Skipped`] note.
+//! - **Non-finite arm data**: frames whose wrist or elbow is not finite are dropped by the
+//!   cylinder fit; when none is left the phase is an error ([`GraspError::Cylinder`]).
+//! - **A cylinder that misses the object**: when the smallest SDF value along the mean cylinder
+//!   axis (33 samples) exceeds `r + reach-margin`, every cylinder of the phase is translated
+//!   along `−∇sdf` at the closest axis sample until that sample is `r/2` from the surface
+//!   (the cylinder then overlaps the object and `E_reg` stays on); recorded as a
+//!   [`NoteKind::CylinderMoved`] note. `mean_wrist` and `drift` keep referring to the input `w̄`.
+//! - **≥ 3 persons**: the cylinders are pushed apart with [`repel`] first (object mesh given).
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use super::batch::{BatchConfig, InitAt, PhaseId, optimise_phase};
+use super::energy::{EnergyWeights, HandModel, ObjectModel};
+use super::optimize::{AnnealParams, PerturbParams, Problem};
+use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
+use super::volume::SampleGrid;
+use crate::geom::mesh_query::MeshQuery;
+use crate::geom::sdf::{SdfGrid, sample_surface};
+use crate::hand::{HandAsset, HandError, Side};
+use crate::motion::contact::{ContactPhases, Hand};
+use crate::motion::cylinder::{
+    ArmCylinder, CylinderError, CylinderParams, Cylinders, phase_cylinders, repel,
+};
+use crate::scene::Scene;
+
+/// Parameters of the grasp optimisation (the `grasp` step's params).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct GraspParams {
+    /// Optimisation steps per candidate (default 6000).
+    pub steps: usize,
+    /// Most frames per phase (default 32).
+    pub frames: usize,
+    /// Wrist-orientation perturbations per frame (default 8).
+    pub perturbations: usize,
+    /// Largest wrist-orientation perturbation, degrees (default 15).
+    pub orientation_deg: f32,
+    /// Energy weights.
+    pub weights: EnergyWeights,
+    /// `λ_reg` (default 100).
+    pub lambda_reg: f32,
+    /// `cylinder` (paper) or `random` (no-cylinder ablation).
+    pub init: GraspInit,
+    /// Wrist position of the cylinder init: `upper` (SPEC) or `wrist`.
+    pub init_at: InitAt,
+    /// The arm cylinders.
+    pub cylinder: CylinderParams,
+    /// Object-pose perturbation.
+    pub perturbation: PerturbParams,
+    /// The annealing schedule (its step count is `steps`).
+    pub anneal: AnnealParams,
+    /// Object surface samples for `E_pen` (default 2000).
+    pub samples: usize,
+    /// Fewest batch frames a phase needs (default 3).
+    pub min_frames: usize,
+    /// Slack beyond `r` before a cylinder counts as missing the object (m, default 0.02).
+    pub reach_margin: f32,
+}
+
+impl Default for GraspParams {
+    fn default() -> Self {
+        Self {
+            steps: 6000,
+            frames: 32,
+            perturbations: 8,
+            orientation_deg: 15.0,
+            weights: EnergyWeights::default(),
+            lambda_reg: 100.0,
+            init: GraspInit::Cylinder,
+            init_at: InitAt::Upper,
+            cylinder: CylinderParams::default(),
+            perturbation: PerturbParams::default(),
+            anneal: AnnealParams::default(),
+            samples: 2000,
+            min_frames: 3,
+            reach_margin: 0.02,
+        }
+    }
+}
+
+impl GraspParams {
+    /// `Err((key, message))` for unusable values.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let sub =
+            |p: &str, r: Result<(), (String, String)>| r.map_err(|(k, m)| (format!("{p}.{k}"), m));
+        if self.frames == 0 || self.perturbations == 0 {
+            return Err((
+                "frames".into(),
+                "frames and perturbations must be >= 1".into(),
+            ));
+        }
+        if !(self.orientation_deg.is_finite() && self.orientation_deg >= 0.0) {
+            return Err(("orientation-deg".into(), "must be finite and >= 0".into()));
+        }
+        if !(self.lambda_reg.is_finite() && self.lambda_reg >= 0.0) {
+            return Err(("lambda-reg".into(), "must be finite and >= 0".into()));
+        }
+        if !(self.reach_margin.is_finite() && self.reach_margin >= 0.0) {
+            return Err(("reach-margin".into(), "must be finite and >= 0".into()));
+        }
+        if self.samples == 0 {
+            return Err(("samples".into(), "must be >= 1".into()));
+        }
+        sub("weights", self.weights.check())?;
+        sub("cylinder", self.cylinder.check())?;
+        sub("perturbation", self.perturbation.check())?;
+        sub("anneal", self.anneal.check())
+    }
+
+    /// The schedule with `steps` applied.
+    pub fn schedule(&self) -> AnnealParams {
+        AnnealParams {
+            steps: self.steps,
+            ..self.anneal.clone()
+        }
+    }
+
+    /// The batch layout.
+    pub fn batch(&self) -> BatchConfig {
+        BatchConfig {
+            frames: self.frames,
+            perturbations: self.perturbations,
+            orientation: self.orientation_deg.to_radians(),
+            init: self.init,
+            init_at: self.init_at,
+        }
+    }
+}
+
+/// Errors of the grasp optimisation.
+#[derive(Debug, thiserror::Error)]
+pub enum GraspError {
+    /// The cylinders of a phase could not be built.
+    #[error("person {person} {hand:?} hand, phase {phase}: {source}")]
+    Cylinder {
+        /// Person.
+        person: usize,
+        /// Hand.
+        hand: Hand,
+        /// Phase.
+        phase: usize,
+        /// Cause.
+        #[source]
+        source: CylinderError,
+    },
+    /// A phase's optimisation failed (degenerate data).
+    #[error("person {person} {hand:?} hand, phase {phase}: {source}")]
+    Phase {
+        /// Person.
+        person: usize,
+        /// Hand.
+        hand: Hand,
+        /// Phase.
+        phase: usize,
+        /// Cause.
+        #[source]
+        source: HandError,
+    },
+    /// The hand asset or the object is unusable.
+    #[error("{0}")]
+    Input(String),
+}
+
+/// The hand models of both sides (left = mirrored right).
+pub fn hand_models() -> Result<[HandModel; 2], HandError> {
+    let right = HandAsset::builtin(Side::Right)?;
+    let left = right.mirror_left();
+    Ok([HandModel::new(left), HandModel::new(right)])
+}
+
+/// The `E_pen` sample grid of a mesh: `n` area-weighted surface samples.
+pub fn surface_grid(mesh: &crate::scene::Mesh, n: usize, seed: u64) -> SampleGrid {
+    let pts: Vec<Vec3> = sample_surface(mesh, n, seed)
+        .into_iter()
+        .map(|s| s.0)
+        .collect();
+    SampleGrid::new(&pts, 0.02)
+}
+
+/// Moves `cylinders` onto the object when their mean axis misses it (see the module
+/// documentation); returns the reason when it did.
+pub fn reach_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, margin: f32) -> Option<String> {
+    let seg = cylinders.mean_segment();
+    let (best, s) = (0..=32)
+        .map(|i| seg.upper.lerp(seg.lower, i as f32 / 32.0))
+        .map(|p| (p, sdf.sample(p)))
+        .filter(|(_, s)| s.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let r = cylinders.radius;
+    if s <= r + margin {
+        return None;
+    }
+    let g = sdf.gradient(best).normalize_or_zero();
+    if g == Vec3::ZERO {
+        return None;
+    }
+    let shift = -g * (s - 0.5 * r);
+    cylinders.translate(shift);
+    Some(format!(
+        "cylinder axis is {s:.3} m from the object (> r + margin = {:.3} m); moved by {:.3} m \
+         towards the surface",
+        r + margin,
+        shift.length()
+    ))
+}
+
+/// Grasps for every (person, hand, contact phase) of `scene`. `progress(len, what)` makes the
+/// per-phase progress bar.
+pub fn grasp_scene(
+    scene: &Scene,
+    phases: &ContactPhases,
+    sdf: &SdfGrid,
+    params: &GraspParams,
+    seed: u64,
+    progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
+) -> Result<Grasps, GraspError> {
+    let hands = hand_models().map_err(|e| GraspError::Input(e.to_string()))?;
+    let samples = surface_grid(&scene.mesh, params.samples, seed ^ 0x5eed_0b1e);
+    if samples.is_empty() {
+        return Err(GraspError::Input(
+            "the object mesh has no usable face".into(),
+        ));
+    }
+    let mut notes = Vec::new();
+    let mut arms: Vec<(usize, ArmCylinder)> = Vec::new();
+    for (pi, person) in scene.persons.iter().enumerate() {
+        for hand in Hand::BOTH {
+            for (k, phase) in phases.phases(pi, hand).iter().enumerate() {
+                let n = if phase.observed.is_empty() {
+                    phase.contact.len()
+                } else {
+                    phase.observed.len()
+                };
+                let note = |kind, message: String| GraspNote {
+                    person: pi,
+                    hand,
+                    phase: k,
+                    kind,
+                    message,
+                };
+                if n < params.min_frames {
+                    let msg = format!("{n} frames (fewer than min-frames = {})", params.min_frames);
+                    tracing::warn!(person = pi, ?hand, phase = k, "grasp skipped: {msg}");
+                    notes.push(note(NoteKind::Skipped, msg));
+                    continue;
+                }
+                let cyl = phase_cylinders(person, hand, &scene.object, phase, &params.cylinder)
+                    .map_err(|source| GraspError::Cylinder {
+                        person: pi,
+                        hand,
+                        phase: k,
+                        source,
+                    })?;
+                arms.push((
+                    k,
+                    ArmCylinder {
+                        person: pi,
+                        hand,
+                        contact: phase.contact,
+                        cylinders: cyl,
+                    },
+                ));
+            }
+        }
+    }
+    let inputs: Vec<Vec3> = arms.iter().map(|a| a.1.cylinders.mean_wrist).collect();
+    if scene.persons.len() >= 3 {
+        let query = MeshQuery::new(&scene.mesh).map_err(|e| GraspError::Input(e.to_string()))?;
+        let mut list: Vec<ArmCylinder> = arms.iter().map(|a| a.1.clone()).collect();
+        let report = repel(&mut list, Some(&query), &params.cylinder);
+        tracing::debug!(?report, "cylinders repelled");
+        for (a, c) in arms.iter_mut().zip(list) {
+            a.1 = c;
+        }
+    }
+    let schedule = params.schedule();
+    let batch = params.batch();
+    let mut grasps = Vec::new();
+    for ((k, arm), input) in arms.iter_mut().zip(inputs) {
+        let (pi, hand) = (arm.person, arm.hand);
+        if let Some(msg) = reach_fallback(&mut arm.cylinders, sdf, params.reach_margin) {
+            tracing::warn!(person = pi, ?hand, phase = *k, "grasp fallback: {msg}");
+            notes.push(GraspNote {
+                person: pi,
+                hand,
+                phase: *k,
+                kind: NoteKind::CylinderMoved,
+                message: msg,
+            });
+        }
+        let hand_model = &hands[hand.index()];
+        let problem = Problem {
+            hand: hand_model,
+            object: ObjectModel {
+                sdf,
+                samples: &samples,
+            },
+            weights: &params.weights,
+            lambda_reg: if params.init == GraspInit::Random {
+                0.0
+            } else {
+                params.lambda_reg
+            },
+            anneal: &schedule,
+            perturb: &params.perturbation,
+        };
+        let id = PhaseId {
+            person: pi,
+            hand,
+            phase: *k,
+            contact: arm.contact,
+        };
+        let n = batch.frames.min(arm.cylinders.frames.len()) * batch.perturbations;
+        let pb = progress(n as u64, &format!("grasp p{pi} {hand:?} #{k}"));
+        let mut g =
+            optimise_phase(&problem, &arm.cylinders, &batch, &id, seed, &pb).map_err(|source| {
+                GraspError::Phase {
+                    person: pi,
+                    hand,
+                    phase: *k,
+                    source,
+                }
+            })?;
+        pb.finish_and_clear();
+        let wrist = glam::Vec3::from_slice(&g.h[3..6]);
+        g.mean_wrist = input;
+        g.drift = wrist.distance(input);
+        grasps.push(g);
+    }
+    grasps.sort_by_key(|g| (g.person, g.hand.index(), g.phase));
+    Ok(Grasps {
+        grasps,
+        candidates: batch.frames * batch.perturbations,
+        steps: params.steps,
+        notes,
+    })
+}
