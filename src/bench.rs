@@ -62,6 +62,16 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
         "motion prior on flex: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward), small and mdm",
         prior,
     ),
+    (
+        "grasp",
+        "6000 annealing steps of one hand's batch (8 frames x 8 wrist perturbations) on a box",
+        grasp,
+    ),
+    (
+        "grasp-quality",
+        "grasp quality (contact distance, penetration, E_fc, inside cylinder, drift) on a box and the stool, both inits",
+        grasp_quality,
+    ),
 ];
 
 /// Median of a sample (sorted copy; the mean of the middle two for an even count).
@@ -247,6 +257,85 @@ fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("forward_mdm_s".into(), mdm.forward_s),
             ("dno_step_mdm_s".into(), mdm.dno_step_s),
         ]),
+    })
+}
+
+fn grasp(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::grasp::batch::BatchConfig;
+    use crate::grasp::bench::{Setup, quality, right_hand};
+    let setup = Setup::boxed(8)?;
+    let hand = right_hand()?;
+    let batch = BatchConfig {
+        frames: 8,
+        ..BatchConfig::default()
+    };
+    let n = batch.frames * batch.perturbations;
+    let steps = 6000;
+    let mut last = None;
+    let times = time_runs(args.runs, || {
+        last = Some(setup.run(&hand, steps, &batch, 1)?);
+        Ok(())
+    })?;
+    let g = last.context("no run")?;
+    let q = quality(&g, &hand, &setup.sdf)?;
+    let med = median(&times);
+    Ok(BenchResult {
+        name: "grasp".into(),
+        median_s: med,
+        runs: times.len(),
+        extra: BTreeMap::from([
+            ("candidates".into(), n as f64),
+            ("steps".into(), steps as f64),
+            ("threads".into(), rayon::current_num_threads() as f64),
+            ("us_per_candidate_step".into(), med / (n * steps) as f64 * 1e6),
+            ("contact_distance_m".into(), q.contact_distance as f64),
+            ("penetration_m".into(), q.penetration as f64),
+            ("fc".into(), q.fc as f64),
+            ("inside_cylinder".into(), q.inside_cylinder as f64),
+            ("drift_m".into(), q.drift as f64),
+        ]),
+    })
+}
+
+fn grasp_quality(_: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::grasp::GraspInit;
+    use crate::grasp::batch::{BatchConfig, InitAt};
+    use crate::grasp::bench::{Setup, quality, right_hand};
+    let hand = right_hand()?;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut extra = BTreeMap::new();
+    let t = Instant::now();
+    for (name, setup) in [("box", Setup::boxed(8)?), ("stool", Setup::stool(root, 8)?)] {
+        for (init, at, label) in [
+            (GraspInit::Cylinder, InitAt::Upper, "cylinder"),
+            (GraspInit::Cylinder, InitAt::Wrist, "cylinder_at_wrist"),
+            (GraspInit::Random, InitAt::Upper, "random"),
+        ] {
+            let batch = BatchConfig {
+                frames: 8,
+                init,
+                init_at: at,
+                ..BatchConfig::default()
+            };
+            let g = setup.run(&hand, 6000, &batch, 1)?;
+            let q = quality(&g, &hand, &setup.sdf)?;
+            for (k, v) in [
+                ("contact_distance_m", q.contact_distance),
+                ("penetration_m", q.penetration),
+                ("fc", q.fc),
+                ("inside_cylinder", q.inside_cylinder),
+                ("drift_m", q.drift),
+                ("total", g.energy.total),
+            ] {
+                extra.insert(format!("{name}_{label}_{k}"), v as f64);
+            }
+        }
+    }
+    Ok(BenchResult {
+        name: "grasp-quality".into(),
+        median_s: t.elapsed().as_secs_f64(),
+        runs: 1,
+        extra,
     })
 }
 

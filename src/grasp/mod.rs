@@ -6,9 +6,11 @@
 //! - [`energy`]: the energy terms and their gradient w.r.t. `h`.
 //! - [`optimize`]: the DexGraspNet annealing of one candidate.
 //! - [`batch`]: one phase's batch (frames × wrist perturbations), init and result choice.
+//! - [`bench`]: synthetic problems for `mochi bench grasp` and the quality figures.
 //! - [`setup`]: a phase's cylinders, the bad-input checks and fallbacks, the whole scene.
 
 pub mod batch;
+pub mod bench;
 pub mod energy;
 pub mod optimize;
 pub mod setup;

@@ -4,6 +4,7 @@ pub mod baseline;
 pub mod compose;
 pub mod contacts;
 pub mod evaluate;
+pub mod grasp;
 pub mod load;
 pub mod metrics;
 pub mod noise;
@@ -22,6 +23,7 @@ pub fn registry() -> Registry {
         .with::<noise::Noise>()
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
+        .with::<grasp::Grasp>()
         .with::<baseline::SavGol>()
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()

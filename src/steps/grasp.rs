@@ -1,0 +1,64 @@
+//! `grasp`: Stage 1 grasp optimisation (SPEC §5 "Grasp optimisation", paper §3.2): one batched,
+//! cylinder-bounded hand optimisation per (person, hand, contact phase).
+//!
+//! - Inputs: `scene` — a [`Scene`]; `contacts` — [`ContactPhases`]; `sdf` — the object's
+//!   [`SdfGrid`] (from the `sdf` step).
+//! - Output: [`Grasps`] (per phase the hand pose `h` in the object frame, every energy term,
+//!   contacts, mean wrist, drift, fraction inside the cylinder; skipped phases and fallbacks as
+//!   notes).
+//! - Params: [`GraspParams`] (`steps` 6000, `frames` 32, `perturbations` 8, `orientation-deg`
+//!   15, `weights`, `lambda-reg` 100, `init` = `cylinder` | `random`, `init-at` = `upper` |
+//!   `wrist`, `cylinder`, `perturbation`, `anneal`, `samples` 2000, `min-frames` 3,
+//!   `reach-margin` 0.02). Cylinders are pushed apart (`repel`) for ≥ 3 persons.
+//! - Key parts: upstream digests, params, derived seed (every candidate's RNG stream derives
+//!   from it and (person, hand, phase, candidate)), `VERSION`.
+//! - Export: `grasps.json` (pretty JSON of the output).
+//!
+//! Versions: 1 — first version.
+
+use crate::geom::sdf::SdfGrid;
+use crate::grasp::Grasps;
+use crate::grasp::setup::{GraspParams, grasp_scene};
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::motion::contact::ContactPhases;
+use crate::scene::Scene;
+use std::path::{Path, PathBuf};
+
+/// The `grasp` step.
+pub struct Grasp;
+
+impl Step for Grasp {
+    const NAME: &'static str = "grasp";
+    const VERSION: u32 = 1;
+    const USES_SEED: bool = true;
+    type Params = GraspParams;
+    type Output = Grasps;
+
+    fn slots() -> Vec<Slot> {
+        vec![
+            Slot::value::<Scene>("scene"),
+            Slot::value::<ContactPhases>("contacts"),
+            Slot::value::<SdfGrid>("sdf"),
+        ]
+    }
+
+    fn validate(p: &GraspParams) -> Result<(), (String, String)> {
+        p.check()
+    }
+
+    fn run(ctx: &Ctx, p: &GraspParams, inputs: &Inputs) -> Result<Grasps, StepError> {
+        let scene = inputs.value::<Scene>("scene")?;
+        let phases = inputs.value::<ContactPhases>("contacts")?;
+        let sdf = inputs.value::<SdfGrid>("sdf")?;
+        grasp_scene(scene, phases, sdf, p, ctx.seed, &|len, what| ctx.progress(len, what))
+            .map_err(StepError::bad_input)
+    }
+
+    fn export(grasps: &Grasps, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        let json = serde_json::to_string_pretty(grasps).map_err(StepError::internal)?;
+        let path = dir.join("grasps.json");
+        crate::io::fsutil::write_atomic(&path, format!("{json}\n").as_bytes())
+            .map_err(StepError::internal)?;
+        Ok(vec![path])
+    }
+}
