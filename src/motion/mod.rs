@@ -1,4 +1,5 @@
-//! Motion algorithms: frame-rate conversion and Stage 0 object trajectory cleanup.
+//! Motion algorithms: frame-rate conversion, Stage 0 object trajectory cleanup, Stage 1 contact
+//! phases, cylinders and hand transitions.
 
 pub mod compose;
 pub mod contact;
@@ -8,3 +9,4 @@ pub mod noise;
 pub mod object_clean;
 pub mod resample;
 pub mod smooth;
+pub mod transition;
