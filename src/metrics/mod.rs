@@ -2,6 +2,7 @@
 
 pub mod collision;
 pub mod contact;
+pub mod hand;
 pub mod motion;
 pub mod pose;
 pub mod table;
