@@ -37,6 +37,11 @@ enum Command {
         #[command(subcommand)]
         command: AssetsCommand,
     },
+    /// Train or evaluate the motion prior.
+    Prior {
+        #[command(subcommand)]
+        command: crate::cli_prior::PriorCommand,
+    },
     /// List the registered steps.
     Steps,
     /// Render a contact sheet (PNG): one row per scene, frames × front and top views.
@@ -244,6 +249,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Run(args) => run(args),
         Command::Cache { command, cache } => cache_cmd(command, &cache),
         Command::Bench(args) => crate::bench::run(&args).map_err(Failure::from),
+        Command::Prior { command } => crate::cli_prior::run(command).map_err(Failure::from),
         Command::Assets { command } => match command {
             AssetsCommand::Demo { bvh, out } => {
                 print_written(crate::assets::build_demo(&bvh, &out)?)

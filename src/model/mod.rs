@@ -5,13 +5,22 @@
 //! - [`prior`]: [`PriorConfig`] and the [`Prior`] module (`forward(x_t, t) -> x̂₀`).
 //! - [`schedule`]: [`CosineSchedule`], [`ddim_step`], [`ddim_sample`], [`ddim_chain`],
 //!   [`ddim_invert`].
+//! - [`weights`]: the compact weights file and the committed default prior.
+//! - [`clip_source`], [`dataset`]: training clips → windows of normalised features.
+//! - [`train_config`], [`train`]: `mochi prior train`.
 //! - [`bench`]: [`bench_prior`], the medians of one forward and one DNO step on flex.
 //!
 //! All tensors are `[batch, frames, features]`; the device is always passed in explicitly.
 
 pub mod bench;
+pub mod clip_source;
+pub mod dataset;
+pub mod loss_plot;
 pub mod prior;
 pub mod schedule;
+pub mod train;
+pub mod train_config;
+pub mod weights;
 
 pub use bench::{BenchFigures, bench_prior};
 pub use prior::{Denoiser, Prior, PriorConfig};
