@@ -1,6 +1,8 @@
 //! `mochi prior …`: train and evaluate the motion prior (see [`crate::model::train`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
 
 use clap::Subcommand;
 
@@ -29,6 +31,33 @@ pub enum PriorCommand {
         #[arg(long)]
         data: Option<PathBuf>,
     },
+    /// Evaluate a prior: unconditional samples vs held-out CMU windows vs a random model.
+    Eval {
+        /// The weights (`.mpw`); `stats.json` is read from the same folder.
+        #[arg(long, default_value = crate::model::weights::DEFAULT_PRIOR_PATH)]
+        weights: PathBuf,
+        /// The training configuration (data source and windows).
+        #[arg(long, default_value = "configs/prior-small.toml")]
+        config: PathBuf,
+        /// Override the config's data source.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Folder for `eval.md`, `eval.csv`, `eval.json`.
+        #[arg(long, default_value = "out/prior-eval")]
+        out: PathBuf,
+        /// Contact sheet of the first samples (PNG).
+        #[arg(long)]
+        sheet: Option<PathBuf>,
+        /// Unconditional samples per model.
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// DDIM steps.
+        #[arg(long, default_value_t = 50)]
+        ddim_steps: usize,
+        /// Seed of the sample noise.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
 }
 
 /// Run a `prior` subcommand.
@@ -53,9 +82,6 @@ pub fn run(command: PriorCommand) -> anyhow::Result<()> {
                 t0.elapsed().as_secs_f64(),
                 ds.skipped.len()
             );
-            for s in &ds.skipped {
-                eprintln!("  skipped `{}`: {}", s.name, s.reason);
-            }
             let opts = TrainOptions {
                 out: out.clone(),
                 resume,
@@ -76,5 +102,89 @@ pub fn run(command: PriorCommand) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        PriorCommand::Eval {
+            weights,
+            config,
+            data,
+            out,
+            sheet,
+            samples,
+            ddim_steps,
+            seed,
+        } => eval(&weights, &config, data, &out, sheet.as_deref(), samples, ddim_steps, seed),
     }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn eval(
+    weights: &Path,
+    config: &Path,
+    data: Option<PathBuf>,
+    out: &Path,
+    sheet: Option<&Path>,
+    samples: usize,
+    ddim_steps: usize,
+    seed: u64,
+) -> anyhow::Result<()> {
+    use crate::model::eval::{EvalOptions, as_scenes, evaluate};
+    let mut cfg = TrainConfig::load(config)?;
+    if let Some(d) = data {
+        cfg.source = d;
+    }
+    let device = burn::tensor::Device::flex();
+    let (model_cfg, prior) = crate::model::weights::load(weights, &device)?;
+    let stats_path = weights.with_file_name("stats.json");
+    let stats: crate::features::Normalizer = serde_json::from_str(
+        &std::fs::read_to_string(&stats_path)
+            .with_context(|| format!("reading `{}`", stats_path.display()))?,
+    )
+    .with_context(|| format!("parsing `{}`", stats_path.display()))?;
+    stats.check()?;
+    let ds = build_dataset(&cfg.source, &cfg.dataset)?;
+    eprintln!("data: {}", ds.summary());
+    let random = model_cfg.init(&device, seed + 1);
+    let opts = EvalOptions {
+        samples,
+        ddim_steps,
+        seed,
+        frames: cfg.dataset.window.min(model_cfg.max_frames),
+        ..EvalOptions::default()
+    };
+    let label = format!("prior `{}`", weights.display());
+    let r = evaluate(&prior, &random, &label, &stats, &ds, &opts, &device);
+    std::fs::create_dir_all(out)?;
+    for (name, text) in [
+        ("eval.md", r.table.to_markdown()),
+        ("eval.csv", r.table.to_csv()),
+        ("eval.json", r.table.to_json()),
+    ] {
+        crate::io::write_atomic(&out.join(name), text.as_bytes())?;
+    }
+    print!("{}", r.table.to_markdown());
+    if let Some(sheet) = sheet {
+        let mut motions: Vec<_> = r.samples.iter().take(4).cloned().collect();
+        motions.extend(r.held_out.iter().max_by_key(|p| p.frames()).cloned());
+        let scenes = as_scenes(&motions);
+        let names: Vec<String> = (0..motions.len())
+            .map(|i| {
+                if i < motions.len() - 1 {
+                    format!("prior sample {i} (seed {seed})")
+                } else {
+                    "held-out CMU window".to_string()
+                }
+            })
+            .collect();
+        let rows: Vec<crate::plot::SheetRow> = names
+            .iter()
+            .zip(&scenes)
+            .map(|(n, s)| (n.as_str(), s, None))
+            .collect();
+        let opts = crate::plot::SheetOptions {
+            frames: 6,
+            ..Default::default()
+        };
+        crate::plot::write_png(sheet, &crate::plot::render_contact_sheet(&rows, &opts))?;
+        println!("wrote {}", sheet.display());
+    }
+    Ok(())
 }

@@ -15,6 +15,7 @@
 pub mod bench;
 pub mod clip_source;
 pub mod dataset;
+pub mod eval;
 pub mod loss_plot;
 pub mod prior;
 pub mod schedule;

@@ -3,6 +3,7 @@
 pub mod baseline;
 pub mod compose;
 pub mod contacts;
+pub mod dataset;
 pub mod evaluate;
 pub mod load;
 pub mod metrics;
@@ -26,4 +27,5 @@ pub fn registry() -> Registry {
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()
         .with::<evaluate::Concat>()
+        .with::<dataset::DatasetStep>()
 }
