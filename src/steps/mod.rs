@@ -3,6 +3,7 @@
 pub mod baseline;
 pub mod compose;
 pub mod contacts;
+pub mod dataset;
 pub mod evaluate;
 pub mod grasp;
 pub mod load;
@@ -28,4 +29,5 @@ pub fn registry() -> Registry {
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()
         .with::<evaluate::Concat>()
+        .with::<dataset::DatasetStep>()
 }
