@@ -59,7 +59,7 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
     ),
     (
         "prior",
-        "motion prior on flex: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward), small and mdm",
+        "motion prior: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward) on the fast frozen-weight path (and on burn flex, *_burn_s), small and mdm",
         prior,
     ),
 ];
@@ -246,6 +246,10 @@ fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("dno_step_small_s".into(), small.dno_step_s),
             ("forward_mdm_s".into(), mdm.forward_s),
             ("dno_step_mdm_s".into(), mdm.dno_step_s),
+            ("forward_small_burn_s".into(), small.forward_burn_s),
+            ("dno_step_small_burn_s".into(), small.dno_step_burn_s),
+            ("forward_mdm_burn_s".into(), mdm.forward_burn_s),
+            ("dno_step_mdm_burn_s".into(), mdm.dno_step_burn_s),
         ]),
     })
 }

@@ -1,5 +1,7 @@
 //! Speed of the prior on the CPU (`flex`): one denoiser forward and one DNO step (SPEC §9, §10).
 
+use super::fast::{FastPrior, Tape, Workspace};
+use super::fast_chain::FastChain;
 use super::prior::PriorConfig;
 use super::schedule::{CosineSchedule, ddim_chain};
 use crate::backend::Backend;
@@ -12,18 +14,24 @@ pub const BENCH_FRAMES: usize = 120;
 /// The DDIM steps of a DNO step.
 pub const BENCH_DDIM_STEPS: usize = 10;
 
-/// Median wall-clock seconds of the two measured operations.
+/// Median wall-clock seconds of the measured operations.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BenchFigures {
-    /// One denoiser forward, batch 1, 120 frames, no autodiff.
+    /// One denoiser forward on the fast frozen-weight path ([`FastPrior`]), batch 1, 120 frames.
     pub forward_s: f64,
-    /// One DNO step: the 10-step DDIM chain forward plus backward to dL/dz (parameters frozen
-    /// with `no_grad()`), batch 1, 120 frames, including reading the gradient back.
+    /// One DNO step on the fast path ([`FastChain`]): the 10-step DDIM chain forward plus the
+    /// backward to dL/dz of L = ‖x̂₀ − target‖², batch 1, 120 frames.
     pub dno_step_s: f64,
+    /// One denoiser forward on burn flex, no autodiff.
+    pub forward_burn_s: f64,
+    /// The same DNO step on burn flex autodiff (parameters frozen with `no_grad()`), including
+    /// reading the gradient back.
+    pub dno_step_burn_s: f64,
 }
 
 /// Measure the medians of `runs` (≥ 1, after one warm-up each) forwards and DNO steps of a prior
-/// with `config` (random seeded weights; speed does not depend on them) on flex.
+/// with `config` (random seeded weights; speed does not depend on them), on the fast path and on
+/// burn flex.
 pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
     let runs = runs.max(1);
     let frames = BENCH_FRAMES.min(config.max_frames);
@@ -43,6 +51,7 @@ pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
 
     let ad = device.autodiff();
     let model = config.init(&ad, 0).no_grad();
+    let target_values = target.clone();
     let target = Tensor::<3>::from_data(TensorData::new(target, shape), &ad);
     let dno = median(runs, || {
         let z = Tensor::<3>::from_data(TensorData::new(input.clone(), shape), &ad).require_grad();
@@ -53,9 +62,29 @@ pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
         std::hint::black_box(grad.into_data());
     });
 
+    let fast = FastPrior::from_prior(&model);
+    let (mut tape, mut work) = (Tape::default(), Workspace::default());
+    let mut out = vec![0.0f32; count];
+    let fast_forward = median(runs, || {
+        fast.forward(&input, frames, 500, &mut tape, &mut work, &mut out);
+        std::hint::black_box(&out);
+    });
+    let mut chain = FastChain::new(fast, &schedule, BENCH_DDIM_STEPS, frames);
+    let (mut d_x0, mut d_z) = (vec![0.0f32; count], vec![0.0f32; count]);
+    let fast_dno = median(runs, || {
+        let x0 = chain.forward(&input);
+        for ((g, a), b) in d_x0.iter_mut().zip(x0).zip(&target_values) {
+            *g = 2.0 * (a - b);
+        }
+        chain.backward(&d_x0, &mut d_z);
+        std::hint::black_box(&d_z);
+    });
+
     BenchFigures {
-        forward_s: forward,
-        dno_step_s: dno,
+        forward_s: fast_forward,
+        dno_step_s: fast_dno,
+        forward_burn_s: forward,
+        dno_step_burn_s: dno,
     }
 }
 
@@ -95,6 +124,7 @@ mod tests {
         let figures = bench_prior(&config, 1);
         assert!(figures.forward_s > 0.0 && figures.forward_s.is_finite());
         assert!(figures.dno_step_s > figures.forward_s);
+        assert!(figures.dno_step_burn_s > figures.forward_burn_s);
     }
 
     /// Where a DNO step's time goes: the tracked forward chain vs the backward pass.
@@ -137,9 +167,11 @@ mod tests {
         for (name, config) in [("small", PriorConfig::small()), ("mdm", PriorConfig::mdm())] {
             let f = bench_prior(&config, 5);
             println!(
-                "{name}: forward {:.1} ms, DNO step (K=10) {:.1} ms",
+                "{name}: forward {:.1} ms (burn {:.1}), DNO step (K=10) {:.1} ms (burn {:.1})",
                 f.forward_s * 1e3,
-                f.dno_step_s * 1e3
+                f.forward_burn_s * 1e3,
+                f.dno_step_s * 1e3,
+                f.dno_step_burn_s * 1e3
             );
         }
     }

@@ -5,14 +5,23 @@
 //! - [`prior`]: [`PriorConfig`] and the [`Prior`] module (`forward(x_t, t) -> x̂₀`).
 //! - [`schedule`]: [`CosineSchedule`], [`ddim_step`], [`ddim_sample`], [`ddim_chain`],
 //!   [`ddim_invert`].
+//! - [`fast`], [`fast_chain`]: [`FastPrior`], a frozen-weight plain-f32 copy of the prior with
+//!   its input VJP, and [`FastChain`], the K-step DDIM chain and dL/dz on it (the DNO hot path).
 //! - [`bench`]: [`bench_prior`], the medians of one forward and one DNO step on flex.
 //!
 //! All tensors are `[batch, frames, features]`; the device is always passed in explicitly.
 
 pub mod bench;
+pub mod fast;
+pub mod fast_chain;
+mod fast_ops;
+#[cfg(test)]
+mod fast_tests;
 pub mod prior;
 pub mod schedule;
 
 pub use bench::{BenchFigures, bench_prior};
+pub use fast::FastPrior;
+pub use fast_chain::FastChain;
 pub use prior::{Denoiser, Prior, PriorConfig};
 pub use schedule::{CosineSchedule, ddim_chain, ddim_invert, ddim_sample, ddim_step};

@@ -1,0 +1,625 @@
+//! A frozen-weight, plain-f32 copy of the [`Prior`] for DNO: the same network read out of the
+//! burn module once, a forward pass `x_t [T, F] ↦ x̂₀ [T, F]` that records what its backward
+//! needs (a [`Tape`]), and the exact vector–Jacobian product with respect to the input (no
+//! weight gradients). Matmuls run on `gemm` ([`super::fast_ops`]), elementwise work is fused
+//! (bias + GELU, bias + residual + layer norm, softmax) and all buffers are reused, so a step
+//! allocates nothing once its [`Tape`] and [`Workspace`] exist.
+//!
+//! Layout per encoder layer (burn's post-norm `TransformerEncoderLayer`, GELU, no dropout):
+//! `x₁ = LN₁(x + MHA(x))`, `x₂ = LN₂(x₁ + W₂ gelu(W₁ x₁))`; the time token is
+//! `time_out(silu(time_in(sinusoid(t))))` prepended at position 0, then the sinusoidal PE.
+
+use super::fast_ops::{
+    Dst, View, bias_gelu, layer_norm, layer_norm_backward, matmul, matmul_into, mul_in_place,
+    softmax_backward, softmax_rows,
+};
+use super::prior::Prior;
+use burn::nn::LayerNorm;
+use burn::nn::Linear;
+use rayon::prelude::*;
+
+/// A dense layer `y = x W + b`, `W` `[d_in, d_out]` row-major (burn's layout).
+#[derive(Clone, Debug)]
+struct Dense {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    d_in: usize,
+    d_out: usize,
+}
+
+impl Dense {
+    fn from_linear(linear: &Linear) -> Self {
+        let [d_in, d_out] = linear.weight.val().dims();
+        let w = floats(linear.weight.val());
+        let b = linear
+            .bias
+            .as_ref()
+            .map_or_else(|| vec![0.0; d_out], |b| floats(b.val()));
+        Self { w, b, d_in, d_out }
+    }
+
+    /// `W_q | W_k | W_v` side by side: `[d, 3d]`.
+    fn concat(parts: &[Dense]) -> Self {
+        let d_in = parts[0].d_in;
+        let d_out: usize = parts.iter().map(|p| p.d_out).sum();
+        let mut w = Vec::with_capacity(d_in * d_out);
+        for r in 0..d_in {
+            for p in parts {
+                w.extend_from_slice(&p.w[r * p.d_out..(r + 1) * p.d_out]);
+            }
+        }
+        let b = parts.iter().flat_map(|p| p.b.iter().copied()).collect();
+        Self { w, b, d_in, d_out }
+    }
+
+    fn view(&self) -> View<'_> {
+        View::rows(&self.w, self.d_out)
+    }
+}
+
+fn floats<const D: usize>(t: burn::tensor::Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .unwrap_or_default()
+}
+
+#[derive(Clone, Debug)]
+struct Norm {
+    gamma: Vec<f32>,
+    beta: Vec<f32>,
+}
+
+impl Norm {
+    fn from_layer_norm(norm: &LayerNorm) -> Self {
+        let gamma = floats(norm.gamma.val());
+        let beta = norm
+            .beta
+            .as_ref()
+            .map_or_else(|| vec![0.0; gamma.len()], |b| floats(b.val()));
+        Self { gamma, beta }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Layer {
+    qkv: Dense,
+    out: Dense,
+    ff1: Dense,
+    ff2: Dense,
+    norm1: Norm,
+    norm2: Norm,
+}
+
+/// The prior's weights as plain f32 arrays (see the module docs).
+#[derive(Clone, Debug)]
+pub struct FastPrior {
+    input: Dense,
+    time_in: Dense,
+    time_out: Dense,
+    layers: Vec<Layer>,
+    output: Dense,
+    pe: Vec<f32>,
+    d: usize,
+    heads: usize,
+    ff: usize,
+    features: usize,
+    max_frames: usize,
+}
+
+/// What one forward pass leaves for its backward (one `[T, F]` sequence).
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    frames: usize,
+    layers: Vec<LayerTape>,
+}
+
+#[derive(Clone, Debug, Default)]
+struct LayerTape {
+    /// `[S, 3d]` queries | keys | values.
+    qkv: Vec<f32>,
+    /// `[heads, S, S]` attention weights.
+    p: Vec<f32>,
+    /// `[S, d]` normalised input of LN₁ and `[S]` its 1/σ.
+    xhat1: Vec<f32>,
+    rstd1: Vec<f32>,
+    /// `[S, ff]` GELU derivative at the first feed-forward layer's output.
+    gelu_grad: Vec<f32>,
+    xhat2: Vec<f32>,
+    rstd2: Vec<f32>,
+}
+
+/// Scratch buffers of one forward/backward, reused between calls.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    x: Vec<f32>,
+    u: Vec<f32>,
+    ctx: Vec<f32>,
+    f: Vec<f32>,
+    dqkv: Vec<f32>,
+    dp: Vec<f32>,
+    temb: Vec<f32>,
+}
+
+fn resize(v: &mut Vec<f32>, n: usize) {
+    v.resize(n, 0.0);
+}
+
+impl FastPrior {
+    /// Read the weights out of a burn [`Prior`] (on any device).
+    ///
+    /// # Panics
+    /// If an encoder layer is pre-norm (the [`Prior`] is post-norm by construction).
+    pub fn from_prior(prior: &Prior) -> Self {
+        let layers = prior
+            .encoder
+            .layers
+            .iter()
+            .map(|l| {
+                assert!(
+                    !l.norm_first,
+                    "the fast path implements the post-norm layer"
+                );
+                Layer {
+                    qkv: Dense::concat(&[
+                        Dense::from_linear(&l.mha.query),
+                        Dense::from_linear(&l.mha.key),
+                        Dense::from_linear(&l.mha.value),
+                    ]),
+                    out: Dense::from_linear(&l.mha.output),
+                    ff1: Dense::from_linear(&l.pwff.linear_inner),
+                    ff2: Dense::from_linear(&l.pwff.linear_outer),
+                    norm1: Norm::from_layer_norm(&l.norm_1),
+                    norm2: Norm::from_layer_norm(&l.norm_2),
+                }
+            })
+            .collect::<Vec<_>>();
+        let d = prior.d_model;
+        let heads = prior.encoder.layers.first().map_or(1, |l| l.mha.n_heads);
+        let ff = layers.first().map_or(0, |l| l.ff1.d_out);
+        Self {
+            input: Dense::from_linear(&prior.input),
+            time_in: Dense::from_linear(&prior.time_in),
+            time_out: Dense::from_linear(&prior.time_out),
+            layers,
+            output: Dense::from_linear(&prior.output),
+            pe: (0..=prior.max_frames)
+                .flat_map(|p| sinusoid(p as f64, d))
+                .collect(),
+            d,
+            heads,
+            ff,
+            features: prior.feature_dim,
+            max_frames: prior.max_frames,
+        }
+    }
+
+    /// Per-frame feature size F.
+    pub fn feature_dim(&self) -> usize {
+        self.features
+    }
+
+    /// The longest accepted sequence.
+    pub fn max_frames(&self) -> usize {
+        self.max_frames
+    }
+
+    /// Predict x̂₀ `[frames, F]` from `x_t` `[frames, F]` (row-major) at timestep `t`, recording
+    /// the [`Tape`] for [`FastPrior::backward`].
+    ///
+    /// # Panics
+    /// If `frames` is 0 or above `max_frames`, or a slice length is not `frames · F`.
+    pub fn forward(
+        &self,
+        x_t: &[f32],
+        frames: usize,
+        t: usize,
+        tape: &mut Tape,
+        work: &mut Workspace,
+        out: &mut [f32],
+    ) {
+        let (d, f, n) = (self.d, self.features, frames);
+        assert!(
+            n >= 1 && n <= self.max_frames,
+            "{n} frames, max {}",
+            self.max_frames
+        );
+        assert_eq!(x_t.len(), n * f, "x_t size");
+        assert_eq!(out.len(), n * f, "output size");
+        let s = n + 1;
+        self.prepare(tape, work, n);
+
+        // The time token: time_out(silu(time_in(sinusoid(t)))).
+        work.temb.clear();
+        work.temb.extend(sinusoid(t as f64, d));
+        let hidden = &mut work.u[..d];
+        matmul(
+            hidden,
+            0,
+            d,
+            View::rows(&work.temb, d),
+            self.time_in.view(),
+            1,
+            d,
+            d,
+            1.0,
+            false,
+        );
+        for (h, b) in hidden.iter_mut().zip(&self.time_in.b) {
+            let v = *h + b;
+            *h = v / (1.0 + (-v).exp());
+        }
+        let x = &mut work.x;
+        matmul(
+            x,
+            0,
+            d,
+            View::rows(&work.u[..d], d),
+            self.time_out.view(),
+            1,
+            d,
+            d,
+            1.0,
+            false,
+        );
+        for (v, b) in x[..d].iter_mut().zip(&self.time_out.b) {
+            *v += b;
+        }
+        // Frames: x_t W_in + b_in, then + PE on every token.
+        matmul(
+            x,
+            d,
+            d,
+            View::rows(x_t, f),
+            self.input.view(),
+            n,
+            f,
+            d,
+            1.0,
+            false,
+        );
+        for (r, row) in x[..s * d].chunks_exact_mut(d).enumerate() {
+            let bias: &[f32] = if r == 0 { &[] } else { &self.input.b };
+            for (c, v) in row.iter_mut().enumerate() {
+                *v += self.pe[r * d + c] + bias.get(c).copied().unwrap_or(0.0);
+            }
+        }
+
+        for (layer, lt) in self.layers.iter().zip(tape.layers.iter_mut()) {
+            self.layer_forward(layer, lt, work, s);
+        }
+
+        matmul(
+            out,
+            0,
+            f,
+            View::rows(&work.x, d).at(1, 0),
+            self.output.view(),
+            n,
+            d,
+            f,
+            1.0,
+            false,
+        );
+        for row in out.chunks_exact_mut(f) {
+            for (v, b) in row.iter_mut().zip(&self.output.b) {
+                *v += b;
+            }
+        }
+    }
+
+    fn prepare(&self, tape: &mut Tape, work: &mut Workspace, n: usize) {
+        let (d, h, ff, s) = (self.d, self.heads, self.ff, n + 1);
+        tape.frames = n;
+        tape.layers
+            .resize_with(self.layers.len(), LayerTape::default);
+        for lt in &mut tape.layers {
+            resize(&mut lt.qkv, s * 3 * d);
+            resize(&mut lt.p, h * s * s);
+            resize(&mut lt.xhat1, s * d);
+            resize(&mut lt.rstd1, s);
+            resize(&mut lt.gelu_grad, s * ff);
+            resize(&mut lt.xhat2, s * d);
+            resize(&mut lt.rstd2, s);
+        }
+        resize(&mut work.x, s * d);
+        resize(&mut work.u, s * d);
+        resize(&mut work.ctx, s * d);
+        resize(&mut work.f, s * ff.max(d));
+        resize(&mut work.dqkv, s * 3 * d);
+        resize(&mut work.dp, h * s * s);
+    }
+
+    /// One encoder layer on `work.x` `[S, d]` in place.
+    fn layer_forward(&self, layer: &Layer, lt: &mut LayerTape, work: &mut Workspace, s: usize) {
+        let (d, h, ff) = (self.d, self.heads, self.ff);
+        let dk = d / h;
+        let scale = 1.0 / (dk as f32).sqrt();
+        // qkv = x W + b.
+        matmul(
+            &mut lt.qkv,
+            0,
+            3 * d,
+            View::rows(&work.x, d),
+            layer.qkv.view(),
+            s,
+            d,
+            3 * d,
+            1.0,
+            false,
+        );
+        for row in lt.qkv.chunks_exact_mut(3 * d) {
+            for (v, b) in row.iter_mut().zip(&layer.qkv.b) {
+                *v += b;
+            }
+        }
+        // Per head: P = softmax(Q Kᵀ/√dk), ctx = P V.
+        let qkv = &lt.qkv;
+        let ctx = Dst::of(&mut work.ctx);
+        lt.p.par_chunks_mut(s * s)
+            .enumerate()
+            .for_each(|(head, p)| {
+                let q = View::rows(qkv, 3 * d).at(0, head * dk);
+                let k = View::rows(qkv, 3 * d).at(0, d + head * dk);
+                let v = View::rows(qkv, 3 * d).at(0, 2 * d + head * dk);
+                matmul(p, 0, s, q, k.t(), s, dk, s, scale, false);
+                softmax_rows(p, s);
+                // SAFETY: each head writes its own columns head·dk.. of ctx.
+                unsafe {
+                    matmul_into(ctx, head * dk, d, View::rows(p, s), v, s, s, dk, 1.0, false)
+                };
+            });
+        // u = x + ctx W_o (+ b_o inside the norm); x₁ = LN₁(u).
+        work.u[..s * d].copy_from_slice(&work.x[..s * d]);
+        matmul(
+            &mut work.u,
+            0,
+            d,
+            View::rows(&work.ctx, d),
+            layer.out.view(),
+            s,
+            d,
+            d,
+            1.0,
+            true,
+        );
+        let n1 = &layer.norm1;
+        layer_norm(
+            &work.u[..s * d],
+            &layer.out.b,
+            &n1.gamma,
+            &n1.beta,
+            &mut lt.xhat1,
+            &mut lt.rstd1,
+            &mut work.x[..s * d],
+        );
+        // Feed-forward: g = gelu(x₁ W₁ + b₁); v = x₁ + g W₂ (+ b₂); x₂ = LN₂(v).
+        let fbuf = &mut work.f[..s * ff];
+        matmul(
+            fbuf,
+            0,
+            ff,
+            View::rows(&work.x, d),
+            layer.ff1.view(),
+            s,
+            d,
+            ff,
+            1.0,
+            false,
+        );
+        bias_gelu(fbuf, &mut lt.gelu_grad, &layer.ff1.b);
+        work.u[..s * d].copy_from_slice(&work.x[..s * d]);
+        matmul(
+            &mut work.u,
+            0,
+            d,
+            View::rows(&work.f[..s * ff], ff),
+            layer.ff2.view(),
+            s,
+            ff,
+            d,
+            1.0,
+            true,
+        );
+        let n2 = &layer.norm2;
+        layer_norm(
+            &work.u[..s * d],
+            &layer.ff2.b,
+            &n2.gamma,
+            &n2.beta,
+            &mut lt.xhat2,
+            &mut lt.rstd2,
+            &mut work.x[..s * d],
+        );
+    }
+
+    /// The input cotangent of the forward that recorded `tape`: `d_x = (∂x̂₀/∂x_t)ᵀ d_out`,
+    /// both `[frames, F]`; the weights are frozen. With `accumulate`, `d_x += …`.
+    ///
+    /// # Panics
+    /// If a slice length does not match the taped forward.
+    pub fn backward(
+        &self,
+        tape: &Tape,
+        d_out: &[f32],
+        work: &mut Workspace,
+        d_x: &mut [f32],
+        accumulate: bool,
+    ) {
+        let (d, f, n) = (self.d, self.features, tape.frames);
+        let s = n + 1;
+        assert_eq!(d_out.len(), n * f, "d_out size");
+        assert_eq!(d_x.len(), n * f, "d_x size");
+        // dL/dx₂ of the last layer: zero on the time token, d_out W_outᵀ on the frames.
+        work.x[..d].fill(0.0);
+        matmul(
+            &mut work.x,
+            d,
+            d,
+            View::rows(d_out, f),
+            self.output.view().t(),
+            n,
+            f,
+            d,
+            1.0,
+            false,
+        );
+        for (layer, lt) in self.layers.iter().zip(&tape.layers).rev() {
+            self.layer_backward(layer, lt, work, s);
+        }
+        matmul(
+            d_x,
+            0,
+            f,
+            View::rows(&work.x, d).at(1, 0),
+            self.input.view().t(),
+            n,
+            d,
+            f,
+            1.0,
+            accumulate,
+        );
+    }
+
+    /// One layer's backward: `work.x` holds dL/dx₂ `[S, d]` and receives dL/dx (layer input).
+    fn layer_backward(&self, layer: &Layer, lt: &LayerTape, work: &mut Workspace, s: usize) {
+        let (d, h, ff) = (self.d, self.heads, self.ff);
+        let dk = d / h;
+        let scale = 1.0 / (dk as f32).sqrt();
+        let sd = s * d;
+        // dv = LN₂ᵀ(dx₂); dx₁ = dv + (dv W₂ᵀ ⊙ gelu') W₁ᵀ.
+        layer_norm_backward(
+            &work.x[..sd],
+            &lt.xhat2,
+            &lt.rstd2,
+            &layer.norm2.gamma,
+            &mut work.u[..sd],
+        );
+        let fbuf = &mut work.f[..s * ff];
+        matmul(
+            fbuf,
+            0,
+            ff,
+            View::rows(&work.u, d),
+            layer.ff2.view().t(),
+            s,
+            d,
+            ff,
+            1.0,
+            false,
+        );
+        mul_in_place(fbuf, &lt.gelu_grad);
+        work.x[..sd].copy_from_slice(&work.u[..sd]);
+        matmul(
+            &mut work.x,
+            0,
+            d,
+            View::rows(&work.f[..s * ff], ff),
+            layer.ff1.view().t(),
+            s,
+            ff,
+            d,
+            1.0,
+            true,
+        );
+        // du = LN₁ᵀ(dx₁); dctx = du W_oᵀ.
+        layer_norm_backward(
+            &work.x[..sd],
+            &lt.xhat1,
+            &lt.rstd1,
+            &layer.norm1.gamma,
+            &mut work.u[..sd],
+        );
+        matmul(
+            &mut work.ctx,
+            0,
+            d,
+            View::rows(&work.u, d),
+            layer.out.view().t(),
+            s,
+            d,
+            d,
+            1.0,
+            false,
+        );
+        // Per head: dP = dctx Vᵀ, dV = Pᵀ dctx, dS = softmaxᵀ(dP), dQ = dS K/√dk, dK = dSᵀ Q/√dk.
+        let qkv = &lt.qkv;
+        let dctx = &work.ctx;
+        let out = Dst::of(&mut work.dqkv);
+        work.dp
+            .par_chunks_mut(s * s)
+            .zip(lt.p.par_chunks(s * s))
+            .enumerate()
+            .for_each(|(head, (dp, p))| {
+                let q = View::rows(qkv, 3 * d).at(0, head * dk);
+                let k = View::rows(qkv, 3 * d).at(0, d + head * dk);
+                let v = View::rows(qkv, 3 * d).at(0, 2 * d + head * dk);
+                let dc = View::rows(dctx, d).at(0, head * dk);
+                matmul(dp, 0, s, dc, v.t(), s, dk, s, 1.0, false);
+                // SAFETY: each head writes its own q, k and v columns of dqkv.
+                unsafe {
+                    matmul_into(
+                        out,
+                        2 * d + head * dk,
+                        3 * d,
+                        View::rows(p, s).t(),
+                        dc,
+                        s,
+                        s,
+                        dk,
+                        1.0,
+                        false,
+                    );
+                    softmax_backward(dp, p, s);
+                    matmul_into(
+                        out,
+                        head * dk,
+                        3 * d,
+                        View::rows(dp, s),
+                        k,
+                        s,
+                        s,
+                        dk,
+                        scale,
+                        false,
+                    );
+                    matmul_into(
+                        out,
+                        d + head * dk,
+                        3 * d,
+                        View::rows(dp, s).t(),
+                        q,
+                        s,
+                        s,
+                        dk,
+                        scale,
+                        false,
+                    );
+                }
+            });
+        // dx = du + dqkv W_qkvᵀ.
+        work.x[..sd].copy_from_slice(&work.u[..sd]);
+        matmul(
+            &mut work.x,
+            0,
+            d,
+            View::rows(&work.dqkv, 3 * d),
+            layer.qkv.view().t(),
+            s,
+            3 * d,
+            d,
+            1.0,
+            true,
+        );
+    }
+}
+
+/// The sinusoidal encoding of a position (the same formula as [`Prior`]'s): channel `2i` is
+/// `sin(p / 10000^(2i/d))`, channel `2i+1` the cosine.
+fn sinusoid(pos: f64, d: usize) -> impl Iterator<Item = f32> {
+    (0..d).map(move |c| {
+        let i = (c / 2) as f64;
+        let angle = pos * (-(2.0 * i) * 10000f64.ln() / d as f64).exp();
+        (if c % 2 == 0 { angle.sin() } else { angle.cos() }) as f32
+    })
+}
