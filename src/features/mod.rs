@@ -4,6 +4,8 @@
 //! - [`humanml`]: joints (T × 22) → features ((T−1) × 263), with the canonicalisation that
 //!   HumanML3D applies (floor, origin, facing +z at frame 0).
 //! - [`recover`]: `recover_from_ric`, features → joints, the exact inverse of the position part.
+//! - [`recover_grad`]: the differentiable `recover_from_ric` (burn tensors, `[B, T, 263]` →
+//!   `[B, T, 22, 3]`) and its hand-written VJP on plain `f32` for the fast DNO path.
 //! - [`stats`]: mean/std normalisation over a data set of feature frames.
 //!
 //! Everything here is plain `f32` and batch-free (one sequence per call), written so that every
@@ -24,8 +26,11 @@
 
 pub mod humanml;
 pub mod recover;
+pub mod recover_grad;
 pub mod stats;
 
+#[cfg(test)]
+mod grad_tests;
 #[cfg(test)]
 mod tests;
 
@@ -35,6 +40,7 @@ pub use humanml::{
     Canonical, FeatureConfig, FeatureError, Features, to_features, to_features_with,
 };
 pub use recover::recover_from_ric;
+pub use recover_grad::{recover_from_ric_tensor, recover_from_ric_vjp};
 pub use stats::{Normalizer, NormalizerConfig, StatsError, StdGrouping};
 
 /// Number of joints the representation is defined on.
