@@ -6,6 +6,7 @@
 //! - [`recover`]: `recover_from_ric`, features → joints, the exact inverse of the position part.
 //! - [`recover_grad`]: the differentiable `recover_from_ric` (burn tensors, `[B, T, 263]` →
 //!   `[B, T, 22, 3]`) and its hand-written VJP on plain `f32` for the fast DNO path.
+//! - [`window`]: DNO input checks (NaN, broken skeleton) and padding to the 120-frame window.
 //! - [`stats`]: mean/std normalisation over a data set of feature frames.
 //!
 //! Everything here is plain `f32` and batch-free (one sequence per call), written so that every
@@ -28,6 +29,7 @@ pub mod humanml;
 pub mod recover;
 pub mod recover_grad;
 pub mod stats;
+pub mod window;
 
 #[cfg(test)]
 mod grad_tests;
@@ -42,6 +44,7 @@ pub use humanml::{
 pub use recover::recover_from_ric;
 pub use recover_grad::{recover_from_ric_tensor, recover_from_ric_vjp};
 pub use stats::{Normalizer, NormalizerConfig, StatsError, StdGrouping};
+pub use window::{DNO_WINDOW, MIN_BONE_M, MotionError, check_motion, pad_to_window};
 
 /// Number of joints the representation is defined on.
 pub const NUM_JOINTS: usize = 22;

@@ -478,3 +478,37 @@ fn walking_clips_have_plausible_contacts() {
         );
     }
 }
+
+/// The committed clips of `assets/clips` (30 fps), besides those of `assets/cmu`.
+fn asset_clips() -> Vec<(String, Vec<Vec3>)> {
+    ["131_01.npy", "131_02.npy"]
+        .iter()
+        .map(|name| {
+            let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("assets/clips")
+                .join(name);
+            let (_, data) = crate::io::npy::read_npy_f32(&path).expect("clip reads");
+            let joints = data.chunks_exact(3).map(Vec3::from_slice).collect();
+            (name.to_string(), joints)
+        })
+        .collect()
+}
+
+#[test]
+fn round_trip_on_all_committed_clips_keeps_positions_and_contacts() {
+    for (name, joints) in clips().into_iter().chain(asset_clips()) {
+        let config = FeatureConfig::at_fps(30.0);
+        let (c, w) = round_trip_errors(&joints, &config);
+        assert!(c < 1e-3 && w < 1e-3, "{name}: round trip errors {c} {w} m");
+        // joints → 263 → joints → 263: the contacts of the re-extracted features match.
+        let f = to_features_with(&joints, &config).unwrap();
+        let rec = recover_from_ric(&f.data, f.frames);
+        let again = to_features_with(&rec, &config).unwrap();
+        assert_eq!(again.frames, f.frames - 1);
+        let mut mismatches = 0;
+        for t in 0..again.frames {
+            mismatches += (again.contacts(t) != f.contacts(t)) as usize;
+        }
+        assert_eq!(mismatches, 0, "{name}: contact mismatches");
+    }
+}
