@@ -310,6 +310,7 @@ impl FastPrior {
 
     fn prepare(&self, tape: &mut Tape, work: &mut Workspace, n: usize) {
         let (d, h, ff, s) = (self.d, self.heads, self.ff, n + 1);
+        self.prepare_work(work, n);
         tape.frames = n;
         tape.layers
             .resize_with(self.layers.len(), LayerTape::default);
@@ -322,6 +323,11 @@ impl FastPrior {
             resize(&mut lt.xhat2, s * d);
             resize(&mut lt.rstd2, s);
         }
+    }
+
+    /// Size the scratch buffers for `n` frames (no reallocation once they are large enough).
+    fn prepare_work(&self, work: &mut Workspace, n: usize) {
+        let (d, h, ff, s) = (self.d, self.heads, self.ff, n + 1);
         resize(&mut work.x, s * d);
         resize(&mut work.u, s * d);
         resize(&mut work.ctx, s * d);
@@ -450,6 +456,7 @@ impl FastPrior {
         let s = n + 1;
         assert_eq!(d_out.len(), n * f, "d_out size");
         assert_eq!(d_x.len(), n * f, "d_x size");
+        self.prepare_work(work, n);
         // dL/dx₂ of the last layer: zero on the time token, d_out W_outᵀ on the frames.
         work.x[..d].fill(0.0);
         matmul(
