@@ -8,6 +8,8 @@
 //! - [`weights`]: the compact weights file and the committed default prior.
 //! - [`clip_source`], [`dataset`]: training clips → windows of normalised features.
 //! - [`train_config`], [`train`]: `mochi prior train`.
+//! - [`fast`], [`fast_chain`]: [`FastPrior`], a frozen-weight plain-f32 copy of the prior with
+//!   its input VJP, and [`FastChain`], the K-step DDIM chain and dL/dz on it (the DNO hot path).
 //! - [`bench`]: [`bench_prior`], the medians of one forward and one DNO step on flex.
 //!
 //! All tensors are `[batch, frames, features]`; the device is always passed in explicitly.
@@ -17,6 +19,11 @@ pub mod clip_source;
 pub mod dataset;
 pub mod eval;
 pub mod loss_plot;
+pub mod fast;
+pub mod fast_chain;
+mod fast_ops;
+#[cfg(test)]
+mod fast_tests;
 pub mod prior;
 pub mod schedule;
 pub mod train;
@@ -24,5 +31,7 @@ pub mod train_config;
 pub mod weights;
 
 pub use bench::{BenchFigures, bench_prior};
+pub use fast::FastPrior;
+pub use fast_chain::FastChain;
 pub use prior::{Denoiser, Prior, PriorConfig};
 pub use schedule::{CosineSchedule, ddim_chain, ddim_invert, ddim_sample, ddim_step};
