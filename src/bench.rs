@@ -291,7 +291,10 @@ fn grasp(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("candidates".into(), n as f64),
             ("steps".into(), steps as f64),
             ("threads".into(), rayon::current_num_threads() as f64),
-            ("us_per_candidate_step".into(), med / (n * steps) as f64 * 1e6),
+            (
+                "us_per_candidate_step".into(),
+                med / (n * steps) as f64 * 1e6,
+            ),
             ("contact_distance_m".into(), q.contact_distance as f64),
             ("penetration_m".into(), q.penetration as f64),
             ("fc".into(), q.fc as f64),

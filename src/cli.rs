@@ -59,6 +59,31 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         titles: Vec<String>,
     },
+    /// Render optimised grasps (PNG): one row per grasp, the object and the posed hand from
+    /// three directions.
+    PlotGrasps {
+        /// `grasps.json` files written by the `grasp` step.
+        #[arg(required = true)]
+        grasps: Vec<PathBuf>,
+        /// The object mesh of each file (one for all, or one per file).
+        #[arg(long, required = true)]
+        mesh: Vec<PathBuf>,
+        /// Scale applied to the meshes.
+        #[arg(long, default_value_t = 1.0)]
+        mesh_scale: f32,
+        /// A label per file, comma-separated (default: the file's folder name).
+        #[arg(long, value_delimiter = ',')]
+        labels: Vec<String>,
+        /// Grasps drawn per file (the first ones).
+        #[arg(long, default_value_t = 2)]
+        per_file: usize,
+        /// Pixels per view.
+        #[arg(long, default_value_t = 260)]
+        cell: u32,
+        /// The PNG to write.
+        #[arg(long, default_value = "grasps.png")]
+        out: PathBuf,
+    },
     /// Compose a ground-truth scene from clips (the `compose` step, outside a pipeline).
     Compose {
         /// The first clip, `.npy` `(T,22,3)`.
@@ -315,6 +340,23 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             println!("wrote {}", out.display());
             Ok(())
         }
+        Command::PlotGrasps {
+            grasps,
+            mesh,
+            mesh_scale,
+            labels,
+            per_file,
+            cell,
+            out,
+        } => Ok(crate::cli_plot::plot_grasps(&crate::cli_plot::GraspPlot {
+            grasps: &grasps,
+            meshes: &mesh,
+            mesh_scale,
+            labels: &labels,
+            per_file,
+            cell,
+            out: &out,
+        })?),
         Command::Compose {
             clip_a,
             clip_b,

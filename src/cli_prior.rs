@@ -111,7 +111,16 @@ pub fn run(command: PriorCommand) -> anyhow::Result<()> {
             samples,
             ddim_steps,
             seed,
-        } => eval(&weights, &config, data, &out, sheet.as_deref(), samples, ddim_steps, seed),
+        } => eval(
+            &weights,
+            &config,
+            data,
+            &out,
+            sheet.as_deref(),
+            samples,
+            ddim_steps,
+            seed,
+        ),
     }
 }
 

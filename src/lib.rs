@@ -14,6 +14,7 @@ pub mod backend;
 pub mod bench;
 pub mod cache;
 pub mod cli;
+pub mod cli_plot;
 pub mod cli_prior;
 pub mod config;
 pub mod features;

@@ -58,7 +58,12 @@ impl Setup {
     /// A 24 × 16 × 16 cm box at the origin, the wrist 5 cm off its +x face, the elbow out and up.
     pub fn boxed(frames: usize) -> anyhow::Result<Setup> {
         let mesh = crate::geom::shapes::centered_box(Vec3::new(0.12, 0.08, 0.08));
-        Self::with(mesh, Vec3::new(0.17, 0.0, 0.0), Vec3::new(0.2, 0.15, 0.0), frames)
+        Self::with(
+            mesh,
+            Vec3::new(0.17, 0.0, 0.0),
+            Vec3::new(0.2, 0.15, 0.0),
+            frames,
+        )
     }
 
     /// `assets/objects/stool.ply` (seat top at 0.58 m, radius ≈ 0.2 m), the wrist 4 cm off the
@@ -66,7 +71,12 @@ impl Setup {
     pub fn stool(root: &Path, frames: usize) -> anyhow::Result<Setup> {
         let path = root.join("assets/objects/stool.ply");
         let mesh = crate::io::mesh::read_mesh(&path, 1.0)?;
-        Self::with(mesh, Vec3::new(0.24, 0.56, 0.0), Vec3::new(0.2, 0.15, 0.05), frames)
+        Self::with(
+            mesh,
+            Vec3::new(0.24, 0.56, 0.0),
+            Vec3::new(0.2, 0.15, 0.05),
+            frames,
+        )
     }
 
     fn with(mesh: Mesh, wrist: Vec3, arm: Vec3, frames: usize) -> anyhow::Result<Setup> {

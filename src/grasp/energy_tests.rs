@@ -22,7 +22,6 @@ pub(super) struct Fixture {
     pub hand: HandModel,
     pub sdf: SdfGrid,
     pub samples: SampleGrid,
-    pub mesh: crate::scene::Mesh,
 }
 
 pub(super) fn fixture() -> Fixture {
@@ -30,12 +29,7 @@ pub(super) fn fixture() -> Fixture {
     let sdf = SdfGrid::bake(&mesh, &SdfParams::default()).unwrap();
     let samples = super::setup::surface_grid(&mesh, 2000, 7);
     let hand = HandModel::new(HandAsset::builtin(Side::Right).unwrap());
-    Fixture {
-        hand,
-        sdf,
-        samples,
-        mesh,
-    }
+    Fixture { hand, sdf, samples }
 }
 
 /// A palm-down right hand over the slab's top face, fingers flexed into it, some components

@@ -94,7 +94,11 @@ fn cube(open: bool) -> Mesh {
         vertices: vec![],
         faces: vec![],
     };
-    add_box(&mut m, Vec3::new(0.0, HALF.y + 0.01, 0.0), Vec3::splat(0.04));
+    add_box(
+        &mut m,
+        Vec3::new(0.0, HALF.y + 0.01, 0.0),
+        Vec3::splat(0.04),
+    );
     if open {
         // Keep the faces not lying in the cube's top plane.
         let top = HALF.y + 0.03;
@@ -123,7 +127,10 @@ fn penetration_of_a_cube_pushed_into_the_box() {
         assert!((150..250).contains(&d.len()), "{}", d.len());
         let mean = d.iter().sum::<f32>() / d.len() as f32 * 100.0;
         let max = d.iter().fold(0.0f32, |a, &b| a.max(b)) * 100.0;
-        assert!((mean - 7.0 / 12.0).abs() < 0.08, "open {open}: mean {mean} cm");
+        assert!(
+            (mean - 7.0 / 12.0).abs() < 0.08,
+            "open {open}: mean {mean} cm"
+        );
         assert!(max <= 1.0 + 1e-4 && max > 0.9, "max {max}");
     }
 }
@@ -142,7 +149,13 @@ fn penetration_of_a_hand_pushed_into_the_box() {
         .filter(|p| (p.y - HALF.y).abs() < 1e-6 && p.z < HALF.z - 0.02)
         .collect();
     let figures = |gap: f32| {
-        grasp_figures(&grasp(flat_on_top(&asset, gap), 5), &asset, &query, &samples).unwrap()
+        grasp_figures(
+            &grasp(flat_on_top(&asset, gap), 5),
+            &asset,
+            &query,
+            &samples,
+        )
+        .unwrap()
     };
     let clear = figures(0.001);
     assert_eq!((clear.inside_samples, clear.pen_mean_cm), (0, 0.0));
@@ -152,8 +165,14 @@ fn penetration_of_a_hand_pushed_into_the_box() {
         // The face cuts the hand `push` above its lowest vertex over the face, so no sample is
         // deeper than `push` (the hand surface below it is at most that far; 1 mm of
         // slack), and pushing deeper puts more samples inside, deeper.
-        assert!(f.pen_max_cm <= f64::from(push) * 100.0 + 0.1, "{push}: {f:?}");
-        assert!(f.pen_max_cm > f64::from(push) * 100.0 * 0.8, "{push}: {f:?}");
+        assert!(
+            f.pen_max_cm <= f64::from(push) * 100.0 + 0.1,
+            "{push}: {f:?}"
+        );
+        assert!(
+            f.pen_max_cm > f64::from(push) * 100.0 * 0.8,
+            "{push}: {f:?}"
+        );
         assert!(f.inside_samples > last.inside_samples, "{push}: {f:?}");
         assert!(f.pen_mean_cm > last.pen_mean_cm && f.pen_mean_cm < f.pen_max_cm);
         last = f;
@@ -166,7 +185,11 @@ fn penetration_of_a_hand_pushed_into_the_box() {
         .iter()
         .flat_map(|f| {
             let v = f.map(|i| hand.vertices[i as usize]);
-            [v[0].distance(v[1]), v[1].distance(v[2]), v[2].distance(v[0])]
+            [
+                v[0].distance(v[1]),
+                v[1].distance(v[2]),
+                v[2].distance(v[0]),
+            ]
         })
         .fold(0.0f32, f32::max);
     let query = MeshQuery::new(&hand).unwrap();
@@ -181,7 +204,10 @@ fn penetration_of_a_hand_pushed_into_the_box() {
             .iter()
             .map(|v| v.distance(*s))
             .fold(f32::INFINITY, f32::min);
-        assert!(-sd <= nearest + 1e-6 && -sd >= nearest - longest, "{sd} {nearest}");
+        assert!(
+            -sd <= nearest + 1e-6 && -sd >= nearest - longest,
+            "{sd} {nearest}"
+        );
         checked += 1;
     }
     assert!(checked > 5);
@@ -202,10 +228,15 @@ fn figures_and_pooling() {
         grasps: vec![a, b],
         candidates: 1,
         steps: 1,
+        notes: vec![],
     };
     let (figs, s) = grasps_summary(&grasps, &mesh, 500).unwrap();
     assert_eq!(figs.len(), 2);
-    assert!((figs[0].drift_cm - 5.0).abs() < 1e-4, "{}", figs[0].drift_cm);
+    assert!(
+        (figs[0].drift_cm - 5.0).abs() < 1e-4,
+        "{}",
+        figs[0].drift_cm
+    );
     assert!(figs[1].drift_cm.abs() < 1e-6);
     assert_eq!((s.grasps, s.contact_frames), (2, 40));
     // CC pooled by contact frames: b covers nothing.

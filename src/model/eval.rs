@@ -135,10 +135,8 @@ fn round_trip_mpjpe(
     let mut errors = Vec::new();
     for w in windows {
         let f = data.window_features(w);
-        let x0 = Tensor::<3>::from_data(
-            TensorData::new(f.to_vec(), [1, w.len, FEATURE_DIM]),
-            device,
-        );
+        let x0 =
+            Tensor::<3>::from_data(TensorData::new(f.to_vec(), [1, w.len, FEATURE_DIM]), device);
         let z = ddim_invert(model, &schedule, x0, steps);
         let back = ddim_sample(model, &schedule, z, steps);
         let back = back.into_data().try_into_vec::<f32>().unwrap_or_default();
@@ -402,7 +400,12 @@ mod tests {
         assert_eq!(r.table.rows.len(), 3);
         assert_eq!(r.samples.len(), 2);
         assert_eq!(r.samples[0].frames(), 8);
-        assert!(r.table.rows[0].values.iter().all(|v| v.is_some_and(f64::is_finite)));
+        assert!(
+            r.table.rows[0]
+                .values
+                .iter()
+                .all(|v| v.is_some_and(f64::is_finite))
+        );
         assert_eq!(r.table.rows[1].values[6], None);
         // Deterministic.
         let again = evaluate(&a, &b, "tiny", &data.stats, &data, &opts, &device);

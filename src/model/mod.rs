@@ -18,12 +18,12 @@ pub mod bench;
 pub mod clip_source;
 pub mod dataset;
 pub mod eval;
-pub mod loss_plot;
 pub mod fast;
 pub mod fast_chain;
 mod fast_ops;
 #[cfg(test)]
 mod fast_tests;
+pub mod loss_plot;
 pub mod prior;
 pub mod schedule;
 pub mod train;

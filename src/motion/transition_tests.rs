@@ -127,6 +127,7 @@ fn scene(rotated: bool) -> (Scene, ContactPhases, Grasps) {
         }],
         candidates: 1,
         steps: 0,
+        notes: vec![],
     };
     (scene, phases, grasps)
 }

@@ -4,9 +4,11 @@
 //! - [`raster`]: the RGB image, anti-aliased lines and discs, PNG encoding.
 //! - [`font`]: a built-in 5×7 bitmap font.
 //! - [`sheet`]: the contact-sheet layout and drawing.
+//! - [`shaded`]: z-buffered shaded meshes and the grasp sheet (object + posed hand, three views).
 
 pub mod font;
 pub mod raster;
+pub mod shaded;
 pub mod sheet;
 
 pub use raster::{Rect, Rgb, RgbImage, encode_png, write_png};

@@ -141,8 +141,16 @@ mod tests {
         let files = inputs_for(&list);
         let extra = DatasetStep::extra_files(&DatasetParams::default(), &files).unwrap();
         assert_eq!(extra.len(), 6);
-        assert!(extra.iter().all(|(l, p)| l.starts_with("clips/") && p.exists()));
-        assert!(extra.iter().any(|(l, _)| l == "clips/train-walking-walking_3.npy"));
+        assert!(
+            extra
+                .iter()
+                .all(|(l, p)| l.starts_with("clips/") && p.exists())
+        );
+        assert!(
+            extra
+                .iter()
+                .any(|(l, _)| l == "clips/train-walking-walking_3.npy")
+        );
         let params = DatasetParams {
             held_out: 0.3,
             ..DatasetParams::default()
@@ -161,10 +169,12 @@ mod tests {
             serde_json::from_slice(&std::fs::read(dir.path().join("dataset.json")).unwrap())
                 .unwrap();
         assert_eq!(index["data_hash"], ds.data_hash.as_str());
-        assert!(DatasetStep::validate(&DatasetParams {
-            window: 1,
-            ..DatasetParams::default()
-        })
-        .is_err_and(|(k, _)| k == "window"));
+        assert!(
+            DatasetStep::validate(&DatasetParams {
+                window: 1,
+                ..DatasetParams::default()
+            })
+            .is_err_and(|(k, _)| k == "window")
+        );
     }
 }

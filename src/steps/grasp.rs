@@ -17,9 +17,9 @@
 //! Versions: 1 — first version.
 
 use crate::geom::sdf::SdfGrid;
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::grasp::setup::{GraspParams, grasp_scene};
-use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::motion::contact::ContactPhases;
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -50,8 +50,10 @@ impl Step for Grasp {
         let scene = inputs.value::<Scene>("scene")?;
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        grasp_scene(scene, phases, sdf, p, ctx.seed, &|len, what| ctx.progress(len, what))
-            .map_err(StepError::bad_input)
+        grasp_scene(scene, phases, sdf, p, ctx.seed, &|len, what| {
+            ctx.progress(len, what)
+        })
+        .map_err(StepError::bad_input)
     }
 
     fn export(grasps: &Grasps, dir: &Path) -> Result<Vec<PathBuf>, StepError> {

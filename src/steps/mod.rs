@@ -6,6 +6,8 @@ pub mod contacts;
 pub mod dataset;
 pub mod evaluate;
 pub mod grasp;
+pub mod hand_metrics;
+pub mod hands;
 pub mod load;
 pub mod metrics;
 pub mod noise;
@@ -25,6 +27,8 @@ pub fn registry() -> Registry {
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
         .with::<grasp::Grasp>()
+        .with::<hands::Hands>()
+        .with::<hand_metrics::HandMetrics>()
         .with::<baseline::SavGol>()
         .with::<baseline::Butterworth>()
         .with::<evaluate::Evaluate>()

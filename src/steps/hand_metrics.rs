@@ -1,0 +1,127 @@
+//! `hand-metrics`: the Stage 1 hand metrics (SPEC §7, paper §5) of any number of grasp results
+//! of one scene, as a table.
+//!
+//! - Inputs: `scene` — the [`Scene`] whose object was grasped; `grasps` — gathers [`Grasps`]
+//!   (e.g. the cylinder-bounded grasps and the no-cylinder ablation).
+//! - Output: a [`Table`], one row per `grasps` input labelled `(scene, method)` by node names;
+//!   columns [`COLUMNS`]: contact coverage (%), penetration mean and max (cm), mean E_fc, share
+//!   of the hand inside the cylinder (%), wrist drift from the mean input wrist (cm), and the
+//!   number of grasps (see [`crate::metrics::hand`]).
+//! - Params: `samples` — object surface samples of the penetration metric (2000).
+//! - Key parts: upstream digests, params, `VERSION`.
+//! - Export: `hand_metrics.md|csv|json`.
+//!
+//! Versions: 1 — first version.
+
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::grasp::Grasps;
+use crate::metrics::hand::{DEFAULT_SAMPLES, grasps_summary};
+use crate::metrics::table::{Row, Table};
+use crate::scene::Scene;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The `hand-metrics` step.
+pub struct HandMetrics;
+
+/// Parameters of [`HandMetrics`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct HandMetricsParams {
+    /// Object surface samples for the penetration metric.
+    #[serde(default = "default_samples")]
+    pub samples: usize,
+}
+
+fn default_samples() -> usize {
+    DEFAULT_SAMPLES
+}
+
+impl Default for HandMetricsParams {
+    fn default() -> Self {
+        Self {
+            samples: DEFAULT_SAMPLES,
+        }
+    }
+}
+
+/// The columns of the hand table.
+pub const COLUMNS: [&str; 7] = [
+    "cc_pct",
+    "pen_cm",
+    "pen_max_cm",
+    "e_fc",
+    "in_cylinder_pct",
+    "drift_cm",
+    "grasps",
+];
+
+/// The scene label of a (possibly swept) node name: `evaluate[layout=x]` → `layout=x`.
+fn scene_label(node: &str) -> String {
+    node.split_once('[').map_or(node.to_string(), |(_, v)| {
+        v.trim_end_matches(']').to_string()
+    })
+}
+
+impl Step for HandMetrics {
+    const NAME: &'static str = "hand-metrics";
+    const VERSION: u32 = 1;
+    type Params = HandMetricsParams;
+    type Output = Table;
+
+    fn slots() -> Vec<Slot> {
+        vec![
+            Slot::value::<Scene>("scene"),
+            Slot::many::<Grasps>("grasps"),
+        ]
+    }
+
+    fn validate(p: &HandMetricsParams) -> Result<(), (String, String)> {
+        if !(1..=1_000_000).contains(&p.samples) {
+            return Err(("samples".into(), "must be in 1..=1000000".into()));
+        }
+        Ok(())
+    }
+
+    fn run(ctx: &Ctx, p: &HandMetricsParams, inputs: &Inputs) -> Result<Table, StepError> {
+        let scene = inputs.value::<Scene>("scene")?;
+        let label = scene_label(ctx.node);
+        let mut rows = Vec::new();
+        for (node, grasps) in inputs.many::<Grasps>("grasps")? {
+            let (_, s) =
+                grasps_summary(grasps, &scene.mesh, p.samples).map_err(StepError::bad_input)?;
+            rows.push(Row {
+                label: vec![
+                    ("scene".into(), label.clone()),
+                    (
+                        "method".into(),
+                        node.split('[').next().unwrap_or(node).into(),
+                    ),
+                ],
+                values: [
+                    s.cc_pct,
+                    s.pen_cm,
+                    s.pen_max_cm,
+                    s.e_fc,
+                    s.in_cylinder_pct,
+                    s.drift_cm,
+                    s.grasps as f64,
+                ]
+                .into_iter()
+                .map(Some)
+                .collect(),
+            });
+        }
+        Ok(Table {
+            title: "Hand metrics".into(),
+            columns: COLUMNS.iter().map(|c| c.to_string()).collect(),
+            rows,
+        })
+    }
+
+    fn export(table: &Table, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        table
+            .write_all(dir, "hand_metrics")
+            .map_err(StepError::internal)
+    }
+}

@@ -1,0 +1,132 @@
+//! Stage 1 as a pipeline on the bundled demo scene: contacts → sdf → grasp (both inits) →
+//! hands → hand-metrics, with tiny optimisation settings; asserts which steps re-run after an
+//! edit and what the outputs hold.
+
+use std::path::PathBuf;
+
+use mochi::config::PipelineConfig;
+use mochi::graph::{self, RunOptions};
+
+const PIPELINE: &str = r#"
+[pipeline]
+name = "stage1"
+seed = 5
+
+[files]
+scene = "SCENE"
+mesh = "MESH"
+
+[steps.load]
+inputs = { scene = "files.scene" }
+
+[steps.contacts]
+inputs = { scene = "load" }
+
+[steps.sdf]
+inputs = { mesh = "files.mesh" }
+params = { grid = { voxel = 0.01 } }
+
+[steps.grasp]
+inputs = { scene = "load", contacts = "contacts", sdf = "sdf" }
+params = { frames = 2, perturbations = 2, steps = 60, samples = 300 }
+
+[steps.grasp-random]
+step = "grasp"
+inputs = { scene = "load", contacts = "contacts", sdf = "sdf" }
+params = { frames = 2, perturbations = 2, steps = 60, samples = 300, init = "random" }
+
+[steps.hands]
+inputs = { scene = "load", contacts = "contacts", grasps = "grasp", sdf = "sdf" }
+
+[steps.hand-metrics]
+inputs = { scene = "load", grasps = ["grasp", "grasp-random"] }
+params = { samples = 300 }
+
+[outputs]
+grasp = "grasps"
+hands = "hands"
+hand-metrics = "hand-metrics"
+"#;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = root().join("assets/demo");
+    let text = PIPELINE
+        .replace("SCENE", &demo.join("scene.toml").display().to_string())
+        .replace("MESH", &demo.join("scene_mesh.ply").display().to_string());
+    let pipe = dir.path().join("pipe.toml");
+    std::fs::write(&pipe, &text).unwrap();
+    let opts = RunOptions::new(dir.path().join("cache"), dir.path().join("out"));
+    let registry = mochi::steps::registry();
+    let run = || {
+        let cfg = PipelineConfig::load(&pipe).unwrap();
+        let plan = graph::plan(cfg, &registry).unwrap();
+        graph::run(&plan, &opts).unwrap()
+    };
+    let all = [
+        "load",
+        "contacts",
+        "sdf",
+        "grasp",
+        "grasp-random",
+        "hands",
+        "hand-metrics",
+    ];
+    let r = run();
+    let mut first = r.log.ran();
+    first.sort();
+    let mut expect = all.to_vec();
+    expect.sort();
+    assert_eq!(first, expect);
+
+    // Outputs: every demo hand in contact has a grasp, the hands cover every frame, the table
+    // has one row per grasp input with a finite coverage.
+    let grasps: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/grasps/grasps.json")).unwrap(),
+    )
+    .unwrap();
+    let n = grasps["grasps"].as_array().unwrap().len();
+    assert!(n >= 2, "{n} grasps");
+    let hands: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/hands/hands.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(hands.as_array().unwrap().len(), 2);
+    let (shape, joints) =
+        mochi::io::npy::read_npy_f32(&dir.path().join("out/hands/joints52_0.npy")).unwrap();
+    assert_eq!(&shape[1..], &[52, 3]);
+    assert!(joints.iter().all(|v| v.is_finite()));
+    let table: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/hand-metrics/hand_metrics.json")).unwrap(),
+    )
+    .unwrap();
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        let cc = row["values"][0].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&cc), "cc {cc}");
+        assert_eq!(row["values"][6].as_f64().unwrap() as usize, n);
+    }
+
+    // A second run hits everything; a weight change re-runs the cylinder grasp and what reads it.
+    assert!(run().log.ran().is_empty());
+    std::fs::write(
+        &pipe,
+        text.replacen(
+            "params = { frames = 2, perturbations = 2, steps = 60, samples = 300 }",
+            "params = { frames = 2, perturbations = 2, steps = 60, samples = 300, lambda-reg = 50.0 }",
+            1,
+        ),
+    )
+    .unwrap();
+    let r = run();
+    let mut ran = r.log.ran();
+    ran.sort();
+    assert_eq!(ran, ["grasp", "hand-metrics", "hands"]);
+    assert!(r.log.hits().contains(&"grasp-random"));
+}
