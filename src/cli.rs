@@ -65,7 +65,9 @@ enum Command {
         /// `grasps.json` files written by the `grasp` step.
         #[arg(required = true)]
         grasps: Vec<PathBuf>,
-        /// The object mesh of each file (one for all, or one per file).
+        /// The object of each file (one for all, or one per file): a mesh file, or a scene
+        /// manifest (`.toml`) whose object mesh is used as is (a composed scene may have turned
+        /// the file's mesh).
         #[arg(long, required = true)]
         mesh: Vec<PathBuf>,
         /// Scale applied to the meshes.

@@ -61,7 +61,11 @@ pub fn plot_grasps(p: &GraspPlot<'_>) -> anyhow::Result<()> {
             )
         })?;
         let mesh_path = &p.meshes[i.min(p.meshes.len() - 1)];
-        objects.push(crate::io::mesh::read_mesh(mesh_path, p.mesh_scale)?);
+        objects.push(if crate::io::fsutil::extension(mesh_path) == "toml" {
+            crate::io::read_scene(mesh_path)?.mesh
+        } else {
+            crate::io::mesh::read_mesh(mesh_path, p.mesh_scale)?
+        });
         let label = p
             .labels
             .get(i)

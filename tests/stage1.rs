@@ -14,7 +14,6 @@ seed = 5
 
 [files]
 scene = "SCENE"
-mesh = "MESH"
 
 [steps.load]
 inputs = { scene = "files.scene" }
@@ -22,8 +21,11 @@ inputs = { scene = "files.scene" }
 [steps.contacts]
 inputs = { scene = "load" }
 
+[steps.object-mesh]
+inputs = { scene = "load" }
+
 [steps.sdf]
-inputs = { mesh = "files.mesh" }
+inputs = { object = "object-mesh" }
 params = { grid = { voxel = 0.01 } }
 
 [steps.grasp]
@@ -56,9 +58,7 @@ fn root() -> PathBuf {
 fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     let dir = tempfile::tempdir().unwrap();
     let demo = root().join("assets/demo");
-    let text = PIPELINE
-        .replace("SCENE", &demo.join("scene.toml").display().to_string())
-        .replace("MESH", &demo.join("scene_mesh.ply").display().to_string());
+    let text = PIPELINE.replace("SCENE", &demo.join("scene.toml").display().to_string());
     let pipe = dir.path().join("pipe.toml");
     std::fs::write(&pipe, &text).unwrap();
     let opts = RunOptions::new(dir.path().join("cache"), dir.path().join("out"));
@@ -71,6 +71,7 @@ fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     let all = [
         "load",
         "contacts",
+        "object-mesh",
         "sdf",
         "grasp",
         "grasp-random",

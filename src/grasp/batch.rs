@@ -17,7 +17,9 @@
 //! uniformly random orientation, no `E_reg`.
 //!
 //! **Result.** Every candidate's final pose is re-evaluated with the object unperturbed (and the
-//! late-stage cylinder); the lowest total wins (ties: the lowest candidate index).
+//! late-stage cylinder); the lowest total wins (ties: the lowest candidate index). The winner is
+//! then settled onto the surface ([`super::settle`], unless `settle.enabled = false`) and its
+//! energy terms are recorded for the settled pose.
 //!
 //! **Determinism.** Candidate `c` of (person, hand, phase) draws from its own ChaCha8 stream
 //! seeded by [`candidate_seed`]; results are collected in candidate order, so the output does
@@ -32,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use super::energy::{Perturb, RegCylinder, Scratch, evaluate};
 use super::optimize::{CandidateCylinder, Problem, optimise, random_rotation_within, random_unit};
+use super::settle::{SettleParams, settle};
 use super::types::{GraspInit, PhaseGrasp};
 use crate::hand::{HandError, POSE_DIM, Side, forward};
 use crate::motion::contact::{FrameRange, Hand};
@@ -61,6 +64,8 @@ pub struct BatchConfig {
     pub init: GraspInit,
     /// Wrist position of the cylinder init.
     pub init_at: InitAt,
+    /// Settling of the chosen grasp ([`super::settle`]).
+    pub settle: SettleParams,
 }
 
 impl Default for BatchConfig {
@@ -71,6 +76,7 @@ impl Default for BatchConfig {
             orientation: 15f32.to_radians(),
             init: GraspInit::Cylinder,
             init_at: InitAt::Upper,
+            settle: SettleParams::default(),
         }
     }
 }
@@ -268,6 +274,7 @@ pub fn optimise_phase(
             first_err.unwrap_or_else(|| HandError::Pose("every candidate ended non-finite".into()))
         );
     };
+    let h = settle(asset, &h, sdf, &config.settle)?;
     let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
     let mut scratch = Scratch::default();
     let cyl_frame = cylinders

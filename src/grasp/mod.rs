@@ -7,12 +7,14 @@
 //! - [`optimize`]: the DexGraspNet annealing of one candidate.
 //! - [`batch`]: one phase's batch (frames × wrist perturbations), init and result choice.
 //! - [`bench`]: synthetic problems for `mochi bench grasp` and the quality figures.
+//! - [`settle`]: bringing the chosen grasp into contact (palm approach, finger closing).
 //! - [`setup`]: a phase's cylinders, the bad-input checks and fallbacks, the whole scene.
 
 pub mod batch;
 pub mod bench;
 pub mod energy;
 pub mod optimize;
+pub mod settle;
 pub mod setup;
 pub mod types;
 pub mod volume;

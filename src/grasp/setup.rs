@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::batch::{BatchConfig, InitAt, PhaseId, optimise_phase};
 use super::energy::{EnergyWeights, HandModel, ObjectModel};
 use super::optimize::{AnnealParams, PerturbParams, Problem};
+use super::settle::SettleParams;
 use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
 use super::volume::SampleGrid;
 use crate::geom::mesh_query::MeshQuery;
@@ -62,6 +63,8 @@ pub struct GraspParams {
     pub min_frames: usize,
     /// Slack beyond `r` before a cylinder counts as missing the object (m, default 0.02).
     pub reach_margin: f32,
+    /// Settling of the chosen grasp onto the surface (a mochi addition, on by default).
+    pub settle: SettleParams,
 }
 
 impl Default for GraspParams {
@@ -81,6 +84,7 @@ impl Default for GraspParams {
             samples: 2000,
             min_frames: 3,
             reach_margin: 0.02,
+            settle: SettleParams::default(),
         }
     }
 }
@@ -111,7 +115,8 @@ impl GraspParams {
         sub("weights", self.weights.check())?;
         sub("cylinder", self.cylinder.check())?;
         sub("perturbation", self.perturbation.check())?;
-        sub("anneal", self.anneal.check())
+        sub("anneal", self.anneal.check())?;
+        sub("settle", self.settle.check())
     }
 
     /// The schedule with `steps` applied.
@@ -130,6 +135,7 @@ impl GraspParams {
             orientation: self.orientation_deg.to_radians(),
             init: self.init,
             init_at: self.init_at,
+            settle: self.settle.clone(),
         }
     }
 }
@@ -211,6 +217,37 @@ pub fn reach_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, margin: f32) -> 
     ))
 }
 
+/// Largest median `|sdf|` (m) at the mesh's vertices for an SDF that belongs to the mesh.
+pub const SDF_MATCH_TOLERANCE: f32 = 0.005;
+
+/// Checks that `sdf` was baked from `mesh` (as the scene uses it): the median `|sdf|` over up
+/// to 256 evenly chosen vertices must be at most [`SDF_MATCH_TOLERANCE`]. Catches an SDF baked
+/// from the file of a mesh that `compose` turned, or from another object.
+pub fn check_sdf_matches(mesh: &crate::scene::Mesh, sdf: &SdfGrid) -> Result<(), GraspError> {
+    let n = mesh.vertices.len();
+    if n == 0 {
+        return Err(GraspError::Input("the object mesh has no vertex".into()));
+    }
+    let step = n.div_ceil(256);
+    let mut d: Vec<f32> = mesh
+        .vertices
+        .iter()
+        .step_by(step)
+        .map(|v| sdf.sample(*v).abs())
+        .collect();
+    d.sort_by(f32::total_cmp);
+    let median = d[d.len() / 2];
+    if median.is_finite() && median <= SDF_MATCH_TOLERANCE {
+        return Ok(());
+    }
+    Err(GraspError::Input(format!(
+        "the SDF does not belong to the scene's object mesh (median |sdf| at its vertices is \
+         {:.1} mm > {:.1} mm); bake it from the scene (`object-mesh` → `sdf.object`)",
+        median * 1000.0,
+        SDF_MATCH_TOLERANCE * 1000.0
+    )))
+}
+
 /// Grasps for every (person, hand, contact phase) of `scene`. `progress(len, what)` makes the
 /// per-phase progress bar.
 pub fn grasp_scene(
@@ -221,6 +258,7 @@ pub fn grasp_scene(
     seed: u64,
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<Grasps, GraspError> {
+    check_sdf_matches(&scene.mesh, sdf)?;
     let hands = hand_models().map_err(|e| GraspError::Input(e.to_string()))?;
     let samples = surface_grid(&scene.mesh, params.samples, seed ^ 0x5eed_0b1e);
     if samples.is_empty() {

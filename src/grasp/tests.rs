@@ -230,3 +230,29 @@ fn optimisation_lowers_the_energy_and_keeps_the_hand_near_the_cylinder() {
     assert_eq!(b.init, GraspInit::Cylinder);
     assert!(b.energy.pen < 0.05, "pen {}", b.energy.pen);
 }
+
+#[test]
+fn an_sdf_of_another_mesh_is_a_clear_error() {
+    let mesh = centered_box(HALF);
+    let turned = Mesh {
+        vertices: mesh
+            .vertices
+            .iter()
+            .map(|v| Vec3::new(v.z, v.y, v.x))
+            .collect(),
+        faces: mesh.faces.clone(),
+    };
+    let sdf = sdf_of(&turned);
+    let s = scene(mesh, Vec3::new(0.04, 0.0, 0.0));
+    let err = grasp_scene(
+        &s,
+        &phases(FrameRange::new(10, 30)),
+        &sdf,
+        &small(10),
+        7,
+        &|_, _| indicatif::ProgressBar::hidden(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("does not belong"), "{err}");
+}

@@ -7,20 +7,34 @@ use super::font::{GLYPH_H, draw_text, text_width};
 use super::raster::{Rect, Rgb, RgbImage};
 use crate::scene::Mesh;
 
-/// A view direction: the camera turns by `yaw` about +y, then tilts by `pitch` about its x axis
-/// (radians). Screen x is the camera's right, screen y its up, depth towards the viewer.
+/// An orthographic camera: a world → camera rotation whose rows are the screen's right, the
+/// screen's up and the direction towards the viewer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
-    /// Turn about +y (radians).
-    pub yaw: f32,
-    /// Tilt down (radians, positive looks from above).
-    pub pitch: f32,
+    /// World → camera rotation.
+    pub rotation: Mat3,
 }
 
 impl Camera {
+    /// A camera looking back along `toward` (from the viewer's side, world), with world +y as
+    /// up where possible.
+    pub fn looking_from(toward: Vec3) -> Camera {
+        let t = toward.normalize_or_zero();
+        let t = if t == Vec3::ZERO { Vec3::Z } else { t };
+        let mut right = Vec3::Y.cross(t);
+        if right.length_squared() < 1e-6 {
+            right = Vec3::X;
+        }
+        let right = right.normalize();
+        let up = t.cross(right);
+        Camera {
+            rotation: Mat3::from_cols(right, up, t).transpose(),
+        }
+    }
+
     /// The world → camera rotation.
     pub fn rotation(self) -> Mat3 {
-        Mat3::from_rotation_x(self.pitch) * Mat3::from_rotation_y(-self.yaw)
+        self.rotation
     }
 }
 
@@ -122,31 +136,85 @@ const OBJECT: Rgb = [150, 160, 175];
 const HAND: Rgb = [222, 150, 110];
 const TEXT: Rgb = [40, 40, 40];
 
-/// The three view directions of a grasp row: front-left from above, the opposite side, and
-/// straight down.
-pub const GRASP_CAMERAS: [Camera; 3] = [
-    Camera {
-        yaw: 0.6,
-        pitch: 0.45,
-    },
-    Camera {
-        yaw: 3.74,
-        pitch: 0.3,
-    },
-    Camera {
-        yaw: 0.0,
-        pitch: 1.5,
-    },
-];
+/// The three view directions of a grasp row around the hand's outward direction `out` (from
+/// the object towards the hand): from outside and above, and turned 75° to either side.
+pub fn grasp_cameras(out: Vec3) -> [Camera; 3] {
+    let out = out.normalize_or_zero();
+    let out = if out == Vec3::ZERO { Vec3::Y } else { out };
+    let side = out.any_orthonormal_vector();
+    let axis = if out.cross(Vec3::Y).length_squared() > 1e-4 {
+        Vec3::Y
+    } else {
+        side
+    };
+    let turn = |a: f32| glam::Quat::from_axis_angle(axis, a) * out;
+    [
+        Camera::looking_from(out + 0.4 * Vec3::Y),
+        Camera::looking_from(turn(1.3) + 0.3 * Vec3::Y),
+        Camera::looking_from(turn(-1.3) + 0.3 * Vec3::Y),
+    ]
+}
 
-/// One row per panel (title above), three `cell`-pixel views each ([`GRASP_CAMERAS`]), framed
-/// on the hand (the object is cropped): the hand's bounding sphere fills 70 % of a cell.
+/// The faces of `mesh` whose bounding box reaches into the ball (`center`, `radius`).
+fn crop(mesh: &Mesh, center: Vec3, radius: f32) -> Mesh {
+    let faces = mesh
+        .faces
+        .iter()
+        .filter(|f| {
+            let v: Vec<Vec3> = f
+                .iter()
+                .filter_map(|&i| mesh.vertices.get(i as usize).copied())
+                .collect();
+            if v.len() < 3 {
+                return false;
+            }
+            let lo = v[0].min(v[1]).min(v[2]);
+            let hi = v[0].max(v[1]).max(v[2]);
+            center.clamp(lo, hi).distance(center) <= radius
+        })
+        .copied()
+        .collect();
+    Mesh {
+        vertices: mesh.vertices.clone(),
+        faces,
+    }
+}
+
+/// The direction from the object's closest surface point towards `center` (flipped when
+/// `center` is inside the object); `None` when the mesh cannot be queried or `center` lies on
+/// the surface.
+fn outward(mesh: &Mesh, center: Vec3) -> Option<Vec3> {
+    let q = crate::geom::mesh_query::MeshQuery::new(mesh).ok()?;
+    let d = center - q.closest_point(center);
+    let d = if q.signed_distance(center) < 0.0 {
+        -d
+    } else {
+        d
+    };
+    (d.length() > 1e-5).then_some(d)
+}
+
+/// Area-weighted centroid of the faces of `mesh` (`None` without faces).
+fn centroid(mesh: &Mesh) -> Option<Vec3> {
+    let (mut sum, mut area) = (Vec3::ZERO, 0.0f32);
+    for f in &mesh.faces {
+        let [a, b, c] = f.map(|i| mesh.vertices[i as usize]);
+        let w = (b - a).cross(c - a).length() / 2.0;
+        sum += w * (a + b + c) / 3.0;
+        area += w;
+    }
+    (area > 0.0).then(|| sum / area)
+}
+
+/// One row per panel (title above), three `cell`-pixel views each ([`grasp_cameras`] around the
+/// direction from the nearby object towards the hand), framed on the hand: the hand's bounding
+/// sphere fills 70 % of a cell and the object is cropped to the faces near it.
 pub fn render_grasp_sheet(panels: &[GraspPanel<'_>], cell: u32) -> RgbImage {
     let cell = cell.clamp(64, 1024) as i64;
     let text = (cell / 110).max(1) as u32;
     let pad = 4 * text as i64;
     let title_h = GLYPH_H as i64 * text as i64 + 2 * pad;
-    let cols = GRASP_CAMERAS.len() as i64;
+    let cols = 3;
     let width = cols * (cell + pad) + pad;
     let height = panels.len().max(1) as i64 * (title_h + cell + pad) + pad;
     let mut img = RgbImage::new(width as u32, height as u32, BG);
@@ -161,13 +229,16 @@ pub fn render_grasp_sheet(panels: &[GraspPanel<'_>], cell: u32) -> RgbImage {
         let center = (lo + hi) / 2.0;
         let radius = ((hi - lo).length() / 2.0).max(0.02);
         let scale = 0.7 * cell as f32 / (2.0 * radius);
-        for (c, camera) in GRASP_CAMERAS.iter().enumerate() {
+        let near = crop(panel.object, center, 1.6 * radius);
+        let out = outward(panel.object, center)
+            .unwrap_or_else(|| centroid(&near).map_or(Vec3::Y, |c| center - c));
+        for (c, camera) in grasp_cameras(out).iter().enumerate() {
             let rect = Rect::new(pad + c as i64 * (cell + pad), top + title_h, cell, cell);
             img.fill_rect(rect, CELL);
             draw_meshes(
                 &mut img,
                 rect,
-                &[(panel.object, OBJECT), (panel.hand, HAND)],
+                &[(&near, OBJECT), (panel.hand, HAND)],
                 *camera,
                 center,
                 scale,

@@ -26,6 +26,7 @@ pub fn registry() -> Registry {
         .with::<noise::Noise>()
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
+        .with::<sdf::ObjectMesh>()
         .with::<grasp::Grasp>()
         .with::<hands::Hands>()
         .with::<hand_metrics::HandMetrics>()

@@ -1,17 +1,21 @@
 //! `sdf`: bake an object's signed distance field once per mesh (SPEC §5), so every grasp
 //! candidate queries a grid instead of the mesh.
 //!
-//! - Inputs: `mesh` — a file (OBJ, PLY, STL, glTF/GLB).
+//! - Inputs: exactly one of `mesh` — a file (OBJ, PLY, STL, glTF/GLB, scaled by `mesh-scale`)
+//!   — or `object` — a [`Mesh`] value, e.g. from the `object-mesh` step (the scene's object as
+//!   the scene uses it: `compose` may turn the file's mesh, so grasping a composed scene needs
+//!   this one).
 //! - Output: [`SdfGrid`] (8 mm coarse grid + 2 mm bricks within 1 cm of the surface, trilinear
 //!   with analytic gradient; see [`crate::geom::sdf`]).
 //! - Params: [`SdfStepParams`]: the grid's [`SdfParams`] keys plus `mesh-scale`.
 //! - Key parts: the mesh file's digest, params, `VERSION`.
 //! - Export: none (the grid is an intermediate).
 //!
-//! Versions: 1 — first version.
+//! Versions: 1 — first version; 2 — the `object` input.
 
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::scene::{Mesh, Scene};
 use serde::{Deserialize, Serialize};
 
 /// The `sdf` step.
@@ -35,12 +39,15 @@ fn one() -> f32 {
 
 impl Step for Sdf {
     const NAME: &'static str = "sdf";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     type Params = SdfStepParams;
     type Output = SdfGrid;
 
     fn slots() -> Vec<Slot> {
-        vec![Slot::file("mesh")]
+        vec![
+            Slot::file("mesh").optional(),
+            Slot::value::<Mesh>("object").optional(),
+        ]
     }
 
     fn validate(p: &SdfStepParams) -> Result<(), (String, String)> {
@@ -51,9 +58,52 @@ impl Step for Sdf {
     }
 
     fn run(_: &Ctx, p: &SdfStepParams, inputs: &Inputs) -> Result<SdfGrid, StepError> {
-        let path = &inputs.file("mesh")?.path;
-        let mesh = crate::io::mesh::read_mesh(path, p.mesh_scale).map_err(StepError::bad_input)?;
-        crate::io::mesh::validate_mesh(path, &mesh).map_err(StepError::bad_input)?;
+        let value = inputs.optional::<Mesh>("object")?;
+        let mesh = match (inputs.optional_file("mesh"), value) {
+            (Some(file), None) => {
+                let path = &file.path;
+                let mesh =
+                    crate::io::mesh::read_mesh(path, p.mesh_scale).map_err(StepError::bad_input)?;
+                crate::io::mesh::validate_mesh(path, &mesh).map_err(StepError::bad_input)?;
+                mesh
+            }
+            (None, Some(mesh)) => mesh.clone(),
+            _ => {
+                return Err(StepError::bad_input(
+                    "connect exactly one of `mesh` (a file) and `object` (a mesh value)",
+                ));
+            }
+        };
         SdfGrid::bake(&mesh, &p.grid).map_err(StepError::bad_input)
+    }
+}
+
+/// The `object-mesh` step: the object mesh of a scene (object frame), as its own value so that
+/// the `sdf` step downstream re-runs only when the mesh itself changes (an unchanged output
+/// stops propagation).
+///
+/// - Inputs: `scene` — a [`Scene`]. Output: its [`Mesh`]. Params: none.
+/// - Key parts: upstream digest, `VERSION`. Export: none.
+///
+/// Versions: 1 — first version.
+pub struct ObjectMesh;
+
+/// Parameters of [`ObjectMesh`] (none).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
+impl Step for ObjectMesh {
+    const NAME: &'static str = "object-mesh";
+    const VERSION: u32 = 1;
+    type Params = NoParams;
+    type Output = Mesh;
+
+    fn slots() -> Vec<Slot> {
+        vec![Slot::value::<Scene>("scene")]
+    }
+
+    fn run(_: &Ctx, _: &NoParams, inputs: &Inputs) -> Result<Mesh, StepError> {
+        Ok(inputs.value::<Scene>("scene")?.mesh.clone())
     }
 }
