@@ -104,10 +104,9 @@ pub fn recover_from_ric_vjp(
         let mut root = (g[0].x, g[0].z);
         out[ROOT_Y.start] = g[0].y;
         let mut dphi = 0.0f32;
-        for j in 1..NUM_JOINTS {
+        for (j, &gj) in g.iter().enumerate().skip(1) {
             let o = RIC.start + (j - 1) * 3;
             let (x, z) = (f[o], f[o + 2]);
-            let gj = g[j];
             out[o] = c * gj.x + s * gj.z;
             out[o + 1] = gj.y;
             out[o + 2] = -s * gj.x + c * gj.z;

@@ -149,7 +149,7 @@ impl Perturb {
         trans: Vec3::ZERO,
     };
 
-    fn to_object(&self, x: Vec3) -> Vec3 {
+    fn object_point(&self, x: Vec3) -> Vec3 {
         self.rot.transpose() * (x - self.trans)
     }
 }
@@ -219,7 +219,7 @@ pub fn evaluate(
         let v = tape
             .vertex(asset, vid as usize)
             .ok_or_else(|| HandError::Pose(format!("contact vertex {vid} out of range")))?;
-        let y = perturb.to_object(v);
+        let y = perturb.object_point(v);
         let (d, g) = object.sdf.sample_with_gradient(y);
         t.dis += d.abs();
         d_dis[i] = if d >= 0.0 { g } else { -g };
@@ -269,7 +269,7 @@ pub fn evaluate(
     let mut pen_sdf = 0.0;
     let mut local = Vec::with_capacity(nk);
     for k in 0..nk {
-        let y = perturb.to_object(kp[k]);
+        let y = perturb.object_point(kp[k]);
         local.push(y);
         let (s, g) = object.sdf.sample_with_gradient(y);
         let v = hand.radii[k] - s;
