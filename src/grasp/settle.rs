@@ -3,6 +3,10 @@
 //! surface with some fingers open, because `E_dis` only pulls its 4 contact points. Settling
 //! brings the rest of the hand into contact without letting it into the object:
 //!
+//! 0. **Push-out.** While some hand vertex is deeper than `push-depth` (1 cm; at most
+//!    [`MAX_PUSHES`] times), the whole hand moves along `∇sdf` at the deepest vertex until that
+//!    vertex is `tolerance` deep — a grasp that ended largely inside the object (e.g. from a
+//!    noisy wrist inside it) comes out first; shallower contacts are left as optimised.
 //! 1. **Palm approach.** `d` = the smallest object SDF value over the asset's palm vertices; when
 //!    `touch < d < reach`, the whole hand moves by up to `d − touch` along `−∇sdf` at that
 //!    vertex, as far as no hand vertex goes deeper than `tolerance` (bisection, 12 halvings).
@@ -21,6 +25,9 @@ use serde::{Deserialize, Serialize};
 use crate::geom::sdf::SdfGrid;
 use crate::hand::{HandAsset, HandError, POSE_DIM, forward};
 
+/// Most push-out moves (step 0).
+pub const MAX_PUSHES: usize = 8;
+
 /// Parameters of [`settle`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -33,6 +40,8 @@ pub struct SettleParams {
     pub tolerance: f32,
     /// Largest palm distance the palm approach bridges (m, default 0.04).
     pub reach: f32,
+    /// Depth (m) from which a hand is pushed out of the object first (default 0.01).
+    pub push_depth: f32,
     /// Flexion increment (rad, default 0.03).
     pub flex_step: f32,
     /// Most flexion added per finger joint (rad, default 1.2).
@@ -46,6 +55,7 @@ impl Default for SettleParams {
             touch: 0.002,
             tolerance: 0.0015,
             reach: 0.04,
+            push_depth: 0.01,
             flex_step: 0.03,
             max_flex: 1.2,
         }
@@ -59,6 +69,7 @@ impl SettleParams {
             ("touch", self.touch),
             ("tolerance", self.tolerance),
             ("reach", self.reach),
+            ("push-depth", self.push_depth),
             ("max-flex", self.max_flex),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -99,6 +110,29 @@ pub fn settle(
     let mut h = *h;
     if !p.enabled {
         return Ok(h);
+    }
+    // 0. Push-out.
+    for _ in 0..MAX_PUSHES {
+        let posed = forward(asset, &h)?;
+        let Some((d, at)) = posed
+            .vertices
+            .iter()
+            .map(|v| (sdf.sample(*v), *v))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+        else {
+            break;
+        };
+        if d >= -p.push_depth {
+            break;
+        }
+        let n = sdf.gradient(at).normalize_or_zero();
+        if n == Vec3::ZERO {
+            break;
+        }
+        for k in 0..3 {
+            h[3 + k] += n[k] * (-d - p.tolerance);
+        }
+        tracing::debug!(depth = -d, "settle: pushed out");
     }
     // 1. Palm approach.
     let posed = forward(asset, &h)?;
@@ -250,6 +284,17 @@ mod tests {
         // Only the translation and the finger flexion changed; the wrist rotation did not.
         assert_eq!(&s[0..3], &h[0..3]);
         assert!(s[4] < h[4]);
+    }
+
+    #[test]
+    fn a_hand_inside_the_object_is_pushed_out() {
+        let (asset, sdf, h) = setup(-0.03);
+        assert!(deepest(&asset, &sdf, &h) < -0.02);
+        let p = SettleParams::default();
+        let s = settle(&asset, &h, &sdf, &p).unwrap();
+        let d = deepest(&asset, &sdf, &s);
+        assert!(d >= -p.push_depth - 5e-4, "deepest {d}");
+        assert!(s[4] > h[4], "moved up");
     }
 
     #[test]
