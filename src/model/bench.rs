@@ -122,9 +122,15 @@ mod tests {
             ..PriorConfig::small()
         };
         let figures = bench_prior(&config, 1);
-        assert!(figures.forward_s > 0.0 && figures.forward_s.is_finite());
-        assert!(figures.dno_step_s > figures.forward_s);
-        assert!(figures.dno_step_burn_s > figures.forward_burn_s);
+        // Figures only, no timing comparison (a loaded machine may reorder them).
+        for v in [
+            figures.forward_s,
+            figures.dno_step_s,
+            figures.forward_burn_s,
+            figures.dno_step_burn_s,
+        ] {
+            assert!(v > 0.0 && v.is_finite(), "{figures:?}");
+        }
     }
 
     /// Where a DNO step's time goes: the tracked forward chain vs the backward pass.

@@ -20,7 +20,7 @@
 
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::Vec3;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::dataset::{Dataset, Split, Window};
@@ -92,11 +92,7 @@ pub fn features_to_person(name: &str, normalised: &[f32], stats: &Normalizer) ->
 
 fn normals(n: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
     (0..n)
-        .map(|_| {
-            let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-            let u2: f64 = rng.random();
-            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-        })
+        .map(|_| super::schedule::standard_normal(rng))
         .collect()
 }
 

@@ -180,6 +180,15 @@ pub fn ddim_invert(
     x
 }
 
+/// A standard normal from two uniforms of `rng` (Box–Muller, cosine branch): the noise of
+/// training, sampling and the tests.
+pub fn standard_normal(rng: &mut rand_chacha::ChaCha8Rng) -> f32 {
+    use rand::Rng;
+    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.random();
+    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,14 +200,7 @@ mod tests {
 
     fn normal(n: usize, seed: u64) -> Vec<f32> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        (0..n)
-            .map(|_| {
-                // Box–Muller.
-                let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-                let u2: f64 = rng.random();
-                ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-            })
-            .collect()
+        (0..n).map(|_| super::standard_normal(&mut rng)).collect()
     }
 
     fn tensor(values: Vec<f32>, shape: [usize; 3], device: &Device) -> Tensor<3> {

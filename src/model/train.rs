@@ -154,13 +154,6 @@ pub fn training_device(backend: &str) -> (Device, &'static str) {
     (Device::flex().autodiff(), crate::backend::DEFAULT_LABEL)
 }
 
-/// A standard normal from two uniforms (Box–Muller).
-fn normal(rng: &mut ChaCha8Rng) -> f32 {
-    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.random();
-    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-}
-
 /// The training windows grouped by length (ascending).
 fn length_groups(data: &Dataset) -> Vec<Vec<Window>> {
     let mut groups: BTreeMap<usize, Vec<Window>> = BTreeMap::new();
@@ -205,7 +198,7 @@ pub fn draw_batch(
         let (ca, cb) = (a.sqrt() as f32, (1.0 - a).sqrt() as f32);
         for &v in data.window_features(w) {
             x0.push(v);
-            xt.push(ca * v + cb * normal(&mut rng));
+            xt.push(ca * v + cb * super::schedule::standard_normal(&mut rng));
         }
         ts.push(t);
     }

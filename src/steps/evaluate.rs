@@ -47,6 +47,14 @@ pub const COLUMNS: [&str; 10] = [
     "contact_f1",
 ];
 
+/// The scene label of a (possibly swept) node name: `evaluate[layout=x]` → `layout=x`, an
+/// unswept node keeps its name.
+pub fn scene_label(node: &str) -> String {
+    node.split_once('[').map_or(node.to_string(), |(_, v)| {
+        v.trim_end_matches(']').to_string()
+    })
+}
+
 /// One row of values for `scene` against `truth`.
 pub fn evaluate_scene(
     scene: &Scene,
@@ -117,12 +125,7 @@ impl Step for Evaluate {
     fn run(ctx: &Ctx, _: &EvaluateParams, inputs: &Inputs) -> Result<Table, StepError> {
         let truth = inputs.value::<GroundTruth>("truth")?;
         let query = MeshQuery::new(&truth.scene.mesh).map_err(StepError::bad_input)?;
-        let scene_label = ctx
-            .node
-            .split_once('[')
-            .map_or(ctx.node.to_string(), |(_, v)| {
-                v.trim_end_matches(']').to_string()
-            });
+        let scene_label = scene_label(ctx.node);
         let mut rows = vec![Row {
             label: vec![
                 ("scene".into(), scene_label.clone()),

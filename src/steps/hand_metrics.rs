@@ -56,13 +56,6 @@ pub const COLUMNS: [&str; 7] = [
     "grasps",
 ];
 
-/// The scene label of a (possibly swept) node name: `evaluate[layout=x]` → `layout=x`.
-fn scene_label(node: &str) -> String {
-    node.split_once('[').map_or(node.to_string(), |(_, v)| {
-        v.trim_end_matches(']').to_string()
-    })
-}
-
 impl Step for HandMetrics {
     const NAME: &'static str = "hand-metrics";
     const VERSION: u32 = 1;
@@ -85,7 +78,7 @@ impl Step for HandMetrics {
 
     fn run(ctx: &Ctx, p: &HandMetricsParams, inputs: &Inputs) -> Result<Table, StepError> {
         let scene = inputs.value::<Scene>("scene")?;
-        let label = scene_label(ctx.node);
+        let label = super::evaluate::scene_label(ctx.node);
         let mut rows = Vec::new();
         for (node, grasps) in inputs.many::<Grasps>("grasps")? {
             let (_, s) =
