@@ -195,7 +195,7 @@ mod tests {
     use crate::model::prior::{FEATURE_DIM, PriorConfig};
     use burn::module::Module;
     use burn::tensor::{Device, TensorData};
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
     fn normal(n: usize, seed: u64) -> Vec<f32> {
