@@ -18,8 +18,9 @@
 //!
 //! **Result.** Every candidate's final pose is re-evaluated with the object unperturbed (and the
 //! late-stage cylinder); the lowest total wins (ties: the lowest candidate index). The winner is
-//! then settled onto the surface ([`super::settle`], unless `settle.enabled = false`) and its
-//! energy terms are recorded for the settled pose.
+//! then settled onto the surface ([`super::settle`], unless `settle.enabled = false`),
+//! refined with a contact-coverage pull ([`super::refine`], unless `refine.steps = 0`) and
+//! settled again; its energy terms are recorded for that final pose.
 //!
 //! **Determinism.** Candidate `c` of (person, hand, phase) draws from its own ChaCha8 stream
 //! seeded by [`candidate_seed`]; results are collected in candidate order, so the output does
@@ -34,6 +35,7 @@ use serde::{Deserialize, Serialize};
 
 use super::energy::{Perturb, RegCylinder, Scratch, evaluate};
 use super::optimize::{CandidateCylinder, Problem, optimise, random_rotation_within, random_unit};
+use super::refine::{RefineParams, refine};
 use super::settle::{SettleParams, settle};
 use super::types::{GraspInit, PhaseGrasp};
 use crate::hand::{HandError, POSE_DIM, Side, forward};
@@ -66,6 +68,8 @@ pub struct BatchConfig {
     pub init_at: InitAt,
     /// Settling of the chosen grasp ([`super::settle`]).
     pub settle: SettleParams,
+    /// Contact refinement of the settled grasp ([`super::refine`]).
+    pub refine: RefineParams,
 }
 
 impl Default for BatchConfig {
@@ -77,6 +81,7 @@ impl Default for BatchConfig {
             init: GraspInit::Cylinder,
             init_at: InitAt::Upper,
             settle: SettleParams::default(),
+            refine: RefineParams::default(),
         }
     }
 }
@@ -274,7 +279,6 @@ pub fn optimise_phase(
             first_err.unwrap_or_else(|| HandError::Pose("every candidate ended non-finite".into()))
         );
     };
-    let h = settle(asset, &h, sdf, &config.settle)?;
     let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
     let mut scratch = Scratch::default();
     let cyl_frame = cylinders
@@ -287,6 +291,19 @@ pub fn optimise_phase(
         segment: cyl_frame,
         radius: cylinders.radius,
     };
+    let lambda = if use_cyl { problem.lambda_reg } else { 0.0 };
+    let h = settle(asset, &h, sdf, &config.settle)?;
+    let h = refine(
+        problem.hand,
+        &problem.object,
+        &h,
+        &contacts,
+        use_cyl.then_some(&reg),
+        problem.weights,
+        lambda,
+        &config.refine,
+    )?;
+    let h = settle(asset, &h, sdf, &config.settle)?;
     let fin = evaluate(
         problem.hand,
         &problem.object,

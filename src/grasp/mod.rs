@@ -7,6 +7,7 @@
 //! - [`optimize`]: the DexGraspNet annealing of one candidate.
 //! - [`batch`]: one phase's batch (frames × wrist perturbations), init and result choice.
 //! - [`bench`]: synthetic problems for `mochi bench grasp` and the quality figures.
+//! - [`refine`]: contact refinement of the settled grasp (coverage pull, vertices kept out).
 //! - [`settle`]: bringing the chosen grasp into contact (palm approach, finger closing).
 //! - [`setup`]: a phase's cylinders, the bad-input checks and fallbacks, the whole scene.
 
@@ -14,6 +15,7 @@ pub mod batch;
 pub mod bench;
 pub mod energy;
 pub mod optimize;
+pub mod refine;
 pub mod settle;
 pub mod setup;
 pub mod types;

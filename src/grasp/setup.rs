@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::batch::{BatchConfig, InitAt, PhaseId, optimise_phase};
 use super::energy::{EnergyWeights, HandModel, ObjectModel};
 use super::optimize::{AnnealParams, PerturbParams, Problem};
+use super::refine::RefineParams;
 use super::settle::SettleParams;
 use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
 use super::volume::SampleGrid;
@@ -65,6 +66,8 @@ pub struct GraspParams {
     pub reach_margin: f32,
     /// Settling of the chosen grasp onto the surface (a mochi addition, on by default).
     pub settle: SettleParams,
+    /// Contact refinement of the settled grasp (a mochi addition, on by default).
+    pub refine: RefineParams,
 }
 
 impl Default for GraspParams {
@@ -85,6 +88,7 @@ impl Default for GraspParams {
             min_frames: 3,
             reach_margin: 0.02,
             settle: SettleParams::default(),
+            refine: RefineParams::default(),
         }
     }
 }
@@ -116,7 +120,8 @@ impl GraspParams {
         sub("cylinder", self.cylinder.check())?;
         sub("perturbation", self.perturbation.check())?;
         sub("anneal", self.anneal.check())?;
-        sub("settle", self.settle.check())
+        sub("settle", self.settle.check())?;
+        sub("refine", self.refine.check())
     }
 
     /// The schedule with `steps` applied.
@@ -136,6 +141,7 @@ impl GraspParams {
             init: self.init,
             init_at: self.init_at,
             settle: self.settle.clone(),
+            refine: self.refine.clone(),
         }
     }
 }

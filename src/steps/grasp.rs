@@ -14,7 +14,7 @@
 //!   from it and (person, hand, phase, candidate)), `VERSION`.
 //! - Export: `grasps.json` (pretty JSON of the output).
 //!
-//! Versions: 1 — first version; 2 — the chosen grasp is settled onto the surface (`settle`); 3 — settling pushes a hand out of the object first.
+//! Versions: 1 — first version; 2 — the chosen grasp is settled onto the surface (`settle`); 3 — settling pushes a hand out of the object first; 4 — contact refinement (`refine`) between two settlings.
 
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
@@ -29,7 +29,7 @@ pub struct Grasp;
 
 impl Step for Grasp {
     const NAME: &'static str = "grasp";
-    const VERSION: u32 = 3;
+    const VERSION: u32 = 4;
     const USES_SEED: bool = true;
     type Params = GraspParams;
     type Output = Grasps;
