@@ -42,7 +42,7 @@ pub enum PriorCommand {
         /// Override the config's data source.
         #[arg(long)]
         data: Option<PathBuf>,
-        /// Folder for `eval.md`, `eval.csv`, `eval.json`.
+        /// Folder for `eval.md|csv|json` and `speed_histograms.md|csv`.
         #[arg(long, default_value = "out/prior-eval")]
         out: PathBuf,
         /// Contact sheet of the first samples (PNG).
@@ -166,6 +166,8 @@ fn eval(
         ("eval.md", r.table.to_markdown()),
         ("eval.csv", r.table.to_csv()),
         ("eval.json", r.table.to_json()),
+        ("speed_histograms.md", r.histograms.to_markdown()),
+        ("speed_histograms.csv", r.histograms.to_csv()),
     ] {
         crate::io::write_atomic(&out.join(name), text.as_bytes())?;
     }

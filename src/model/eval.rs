@@ -70,6 +70,10 @@ impl Default for EvalOptions {
 pub struct EvalResult {
     /// One row per set (see the module docs).
     pub table: Table,
+    /// The joint-speed histograms (fractions per 0.25 m/s bin, the last bin open-ended), one
+    /// row per set: the training reference, the prior's samples, the held-out windows, the
+    /// random model's samples.
+    pub histograms: Table,
     /// The prior's samples as joints `(frames, 22, 3)`.
     pub samples: Vec<Person>,
     /// The held-out windows as joints.
@@ -282,24 +286,51 @@ pub fn evaluate(
         ),
         columns(),
     );
+    let mut histograms = Table::new(
+        format!("Joint speeds (fraction per {SPEED_BIN} m/s bin, 20 fps)"),
+        (0..=SPEED_BINS)
+            .map(|b| {
+                let lo = b as f64 * SPEED_BIN;
+                if b == SPEED_BINS {
+                    format!(">={lo:.2}")
+                } else {
+                    format!("{lo:.2}-{:.2}", lo + SPEED_BIN)
+                }
+            })
+            .collect(),
+    );
+    let hist_row = |t: &mut Table, name: &str, s: &SetStats| {
+        t.push_row(
+            vec![("set".into(), name.to_string())],
+            s.speed_hist.iter().map(|v| Some(*v)).collect(),
+        )
+    };
+    hist_row(&mut histograms, "training windows (reference)", &reference);
     let samples = sample(prior, stats, opts, device);
     let mpjpe = round_trip_mpjpe(prior, data, &held, stats, opts.ddim_steps, device);
+    let prior_stats = set_stats(&samples);
     table.push_row(
         vec![("set".into(), label.to_string())],
-        row(&set_stats(&samples), &reference, mpjpe),
+        row(&prior_stats, &reference, mpjpe),
     );
+    hist_row(&mut histograms, label, &prior_stats);
+    let held_stats = set_stats(&held_out);
     table.push_row(
         vec![("set".into(), "held-out CMU windows".into())],
-        row(&set_stats(&held_out), &reference, None),
+        row(&held_stats, &reference, None),
     );
+    hist_row(&mut histograms, "held-out CMU windows", &held_stats);
     let random_samples = sample(random, stats, opts, device);
     let mpjpe = round_trip_mpjpe(random, data, &held, stats, opts.ddim_steps, device);
+    let random_stats = set_stats(&random_samples);
     table.push_row(
         vec![("set".into(), "random init".into())],
-        row(&set_stats(&random_samples), &reference, mpjpe),
+        row(&random_stats, &reference, mpjpe),
     );
+    hist_row(&mut histograms, "random init", &random_stats);
     EvalResult {
         table,
+        histograms,
         samples,
         held_out,
     }
@@ -394,6 +425,13 @@ mod tests {
         };
         let r = evaluate(&a, &b, "tiny", &data.stats, &data, &opts, &device);
         assert_eq!(r.table.rows.len(), 3);
+        // Four speed histograms, each a distribution over the 25 bins.
+        assert_eq!(r.histograms.rows.len(), 4);
+        for row in &r.histograms.rows {
+            assert_eq!(row.values.len(), SPEED_BINS + 1);
+            let total: f64 = row.values.iter().map(|v| v.unwrap_or(f64::NAN)).sum();
+            assert!((total - 1.0).abs() < 1e-9, "{total}");
+        }
         assert_eq!(r.samples.len(), 2);
         assert_eq!(r.samples[0].frames(), 8);
         assert!(
