@@ -179,6 +179,15 @@ enum AssetsCommand {
         #[arg(long, default_value = "assets/demo")]
         out: PathBuf,
     },
+    /// Convert every CMU expmap clip into the prior's training clips (`(T,22,3)` at 20 fps).
+    PriorData {
+        /// The CMU expmap archive (`skeleton_cmu38.json` beside it).
+        #[arg(long, default_value = "../shared/data/cmu/cmu_mocap_expmap.tar.gz")]
+        from: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "assets/prior-data")]
+        out: PathBuf,
+    },
     /// Convert CMU expmap clips (from the tar.gz) into `(T,22,3)` arrays at 30 fps.
     Cmu {
         /// The CMU expmap archive.
@@ -304,6 +313,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             }
             AssetsCommand::Objects { from, out } => {
                 print_written(crate::assets::convert_objects(&from, &out)?)
+            }
+            AssetsCommand::PriorData { from, out } => {
+                print_written(crate::assets_prior::convert_prior_data(&from, &out)?)
             }
         },
         Command::Plot {

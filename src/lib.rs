@@ -10,6 +10,7 @@
 //! - [`scene`]: the data model.
 
 pub mod assets;
+pub mod assets_prior;
 pub mod backend;
 pub mod bench;
 pub mod cache;

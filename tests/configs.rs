@@ -37,6 +37,21 @@ fn every_config_loads_and_validates() {
             "{}",
             f.display()
         );
+        // A fresh clone has no ../shared: the data must be inside the project, and listed.
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .canonicalize()
+            .unwrap();
+        let source = cfg.source.canonicalize().unwrap_or_else(|e| {
+            panic!("{}: data source {}: {e}", f.display(), cfg.source.display())
+        });
+        assert!(
+            source.starts_with(&root),
+            "{}: {}",
+            f.display(),
+            source.display()
+        );
+        let refs = mochi::model::clip_source::list_source(&source).unwrap();
+        assert!(refs.len() >= 90, "{}: {} clips", f.display(), refs.len());
     }
     let small_path = files
         .iter()
