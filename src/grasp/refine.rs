@@ -260,18 +260,9 @@ mod tests {
             samples: &samples,
         };
         let contacts = [0, 10, 20, 30];
-        let p = RefineParams::default();
-        let r = refine(
-            &hand,
-            &object,
-            &h,
-            &contacts,
-            None,
-            &EnergyWeights::default(),
-            0.0,
-            &p,
-        )
-        .unwrap();
+        let weights = EnergyWeights::default();
+        let run = |p: &RefineParams| refine(&hand, &object, &h, &contacts, None, &weights, 0.0, p);
+        let r = run(&RefineParams::default()).unwrap();
         let (before, _) = covered(&hand, &sdf, &h);
         let (after, deepest) = covered(&hand, &sdf, &r);
         assert!(after > before + 50, "covered vertices {before} → {after}");
@@ -282,22 +273,12 @@ mod tests {
             steps: 0,
             ..RefineParams::default()
         };
-        let same = refine(
-            &hand,
-            &object,
-            &h,
-            &contacts,
-            None,
-            &EnergyWeights::default(),
-            0.0,
-            &off,
-        );
-        assert_eq!(same.unwrap(), h);
+        assert_eq!(run(&off).unwrap(), h);
     }
 
     #[test]
     fn extra_terms_gradient_matches_finite_differences() {
-        // 3 mm above the slab with the hand tilted: some inner vertices within reach, some
+        // The lowest vertex 2 mm inside the slab, the hand tilted: some inner vertices within reach, some
         // vertices inside.
         let (hand, sdf, samples, mut h) = setup(-0.002);
         h[2] = 0.15;

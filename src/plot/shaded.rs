@@ -3,7 +3,7 @@
 
 use glam::{Mat3, Vec3};
 
-use super::font::{GLYPH_H, draw_text, text_width};
+use super::font::{GLYPH_H, draw_text};
 use super::raster::{Rect, Rgb, RgbImage};
 use crate::scene::Mesh;
 
@@ -31,11 +31,6 @@ impl Camera {
             rotation: Mat3::from_cols(right, up, t).transpose(),
         }
     }
-
-    /// The world → camera rotation.
-    pub fn rotation(self) -> Mat3 {
-        self.rotation
-    }
 }
 
 /// A mesh to draw and its base colour.
@@ -56,7 +51,7 @@ pub fn draw_meshes(
     if w == 0 || h == 0 {
         return;
     }
-    let r = camera.rotation();
+    let r = camera.rotation;
     let light = Vec3::new(-0.4, 0.6, 0.7).normalize();
     let mut zbuf = vec![f32::NEG_INFINITY; (w * h) as usize];
     let (cx, cy) = (
@@ -223,7 +218,6 @@ pub fn render_grasp_sheet(panels: &[GraspPanel<'_>], cell: u32) -> RgbImage {
         let title_clip = Rect::new(pad, top, width - 2 * pad, title_h);
         let max_chars = ((width - 2 * pad) / (6 * text as i64)).max(1) as usize;
         let title: String = panel.title.chars().take(max_chars).collect();
-        debug_assert!(text_width(&title, text) as i64 <= width);
         draw_text(&mut img, pad, top + pad, &title, text, TEXT, title_clip);
         let (lo, hi) = panel.hand.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
         let center = (lo + hi) / 2.0;
