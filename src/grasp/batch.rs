@@ -17,10 +17,14 @@
 //! uniformly random orientation, no `E_reg`.
 //!
 //! **Result.** Every candidate's final pose is re-evaluated with the object unperturbed (and the
-//! late-stage cylinder); the lowest total wins (ties: the lowest candidate index). The winner is
-//! then settled onto the surface ([`super::settle`], unless `settle.enabled = false`),
-//! refined with a contact-coverage pull ([`super::refine`], unless `refine.steps = 0`) and
-//! settled again; its energy terms are recorded for that final pose.
+//! late-stage cylinder) and ranked by its total (ties: the lowest candidate index). The
+//! `polish` best (default 1: SPEC §5's best-of-batch) are each settled onto the surface
+//! ([`super::settle`], unless `settle.enabled = false`), refined with a contact-coverage pull ([`super::refine`], unless
+//! `refine.steps = 0`) and settled again; the one with the lowest refined objective
+//! ([`super::refine::objective`]: the SPEC energy plus the coverage and inside terms) wins
+//! (ties: the better-ranked one), and its energy terms are recorded for that final pose.
+//! On the grasp benchmark `polish = 4` raised the box scenes' coverage (26 → 34 %, 29 → 30 %)
+//! and lowered the table's (23 → 17 %): the refined objective favours staying in the cylinder.
 //!
 //! **Determinism.** Candidate `c` of (person, hand, phase) draws from its own ChaCha8 stream
 //! seeded by [`candidate_seed`]; results are collected in candidate order, so the output does
@@ -35,7 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use super::energy::{Perturb, RegCylinder, Scratch, evaluate};
 use super::optimize::{CandidateCylinder, Problem, optimise, random_rotation_within, random_unit};
-use super::refine::{RefineParams, refine};
+use super::refine::{RefineParams, objective, refine};
 use super::settle::{SettleParams, settle};
 use super::types::{GraspInit, PhaseGrasp};
 use crate::hand::{HandError, POSE_DIM, Side, forward};
@@ -70,6 +74,9 @@ pub struct BatchConfig {
     pub settle: SettleParams,
     /// Contact refinement of the settled grasp ([`super::refine`]).
     pub refine: RefineParams,
+    /// How many of the lowest-energy candidates are settled and refined (default 1); the
+    /// one with the lowest refined objective wins.
+    pub polish: usize,
 }
 
 impl Default for BatchConfig {
@@ -82,6 +89,7 @@ impl Default for BatchConfig {
             init_at: InitAt::Upper,
             settle: SettleParams::default(),
             refine: RefineParams::default(),
+            polish: 1,
         }
     }
 }
@@ -263,47 +271,78 @@ pub fn optimise_phase(
         Ok((fin.terms.total, out.h, out.contacts, frame.frame))
     };
     let results: Vec<Result<_, HandError>> = (0..n).into_par_iter().map(run).collect();
-    let mut best: Option<(f32, [f32; POSE_DIM], [u16; 4], usize)> = None;
+    let mut ranked = Vec::with_capacity(n);
     let mut first_err = None;
-    for r in results {
+    for (c, r) in results.into_iter().enumerate() {
         match r {
-            Ok(r) if r.0.is_finite() && best.as_ref().is_none_or(|b| r.0 < b.0) => best = Some(r),
+            Ok(r) if r.0.is_finite() => ranked.push((c, r)),
             Ok(_) => {}
             Err(e) => {
                 first_err.get_or_insert(e);
             }
         }
     }
-    let Some((_, h, contacts, frame)) = best else {
+    if ranked.is_empty() {
         return Err(
             first_err.unwrap_or_else(|| HandError::Pose("every candidate ended non-finite".into()))
         );
-    };
-    let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
-    let mut scratch = Scratch::default();
-    let cyl_frame = cylinders
-        .frames
-        .iter()
-        .find(|f| f.frame == frame)
-        .map(|f| f.segment().lower_part(wbar, -0.02))
-        .unwrap_or(late);
-    let reg = RegCylinder {
-        segment: cyl_frame,
-        radius: cylinders.radius,
-    };
+    }
+    // Lowest total first, ties by candidate index (a stable sort of candidate order).
+    ranked.sort_by(|a, b| a.1.0.total_cmp(&b.1.0));
+    ranked.truncate(config.polish.max(1));
     let lambda = if use_cyl { problem.lambda_reg } else { 0.0 };
-    let h = settle(asset, &h, sdf, &config.settle)?;
-    let h = refine(
-        problem.hand,
-        &problem.object,
-        &h,
-        &contacts,
-        use_cyl.then_some(&reg),
-        problem.weights,
-        lambda,
-        &config.refine,
-    )?;
-    let h = settle(asset, &h, sdf, &config.settle)?;
+    let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
+    let polish =
+        |(_, (_, h, contacts, frame)): &(usize, (f32, [f32; POSE_DIM], [u16; 4], usize))| {
+            let segment = cylinders
+                .frames
+                .iter()
+                .find(|f| f.frame == *frame)
+                .map(|f| f.segment().lower_part(wbar, -0.02))
+                .unwrap_or(late);
+            let reg = RegCylinder {
+                segment,
+                radius: cylinders.radius,
+            };
+            let cyl = use_cyl.then_some(&reg);
+            let h = settle(asset, h, sdf, &config.settle)?;
+            let h = refine(
+                problem.hand,
+                &problem.object,
+                &h,
+                contacts,
+                cyl,
+                problem.weights,
+                lambda,
+                &config.refine,
+            )?;
+            let h = settle(asset, &h, sdf, &config.settle)?;
+            let score = objective(
+                problem.hand,
+                &problem.object,
+                &h,
+                contacts,
+                cyl,
+                problem.weights,
+                lambda,
+                &config.refine,
+            )?;
+            Ok::<_, HandError>((score, h, *contacts, *frame, reg))
+        };
+    let polished: Vec<Result<_, HandError>> = ranked.par_iter().map(polish).collect();
+    let mut best: Option<(f32, [f32; POSE_DIM], [u16; 4], usize, RegCylinder)> = None;
+    for r in polished {
+        let r = r?;
+        if r.0.is_finite() && best.as_ref().is_none_or(|b| r.0 < b.0) {
+            best = Some(r);
+        }
+    }
+    let Some((_, h, contacts, frame, reg)) = best else {
+        return Err(HandError::Pose(
+            "every polished candidate ended non-finite".into(),
+        ));
+    };
+    let mut scratch = Scratch::default();
     let fin = evaluate(
         problem.hand,
         &problem.object,
@@ -312,7 +351,7 @@ pub fn optimise_phase(
         &Perturb::IDENTITY,
         use_cyl.then_some(&reg),
         problem.weights,
-        if use_cyl { problem.lambda_reg } else { 0.0 },
+        lambda,
         &mut scratch,
         false,
     )?;

@@ -137,6 +137,44 @@ fn extra(
     e
 }
 
+/// `E_ref` at `h` (see the module documentation), without gradients: the score by which
+/// [`super::batch`] chooses among its polished candidates.
+#[allow(clippy::too_many_arguments)]
+pub fn objective(
+    hand: &HandModel,
+    object: &ObjectModel,
+    h: &[f32; POSE_DIM],
+    contacts: &[u16; 4],
+    cylinder: Option<&RegCylinder>,
+    weights: &EnergyWeights,
+    lambda_reg: f32,
+    p: &RefineParams,
+) -> Result<f32, HandError> {
+    let asset = &hand.asset;
+    let base = evaluate(
+        hand,
+        object,
+        h,
+        contacts,
+        &Perturb::IDENTITY,
+        cylinder,
+        weights,
+        lambda_reg,
+        &mut Scratch::default(),
+        false,
+    )?;
+    let tape = Tape::new(asset, h)?;
+    let e = extra(
+        asset,
+        &tape,
+        object,
+        &inner_vertices(asset),
+        p,
+        &mut Vec::new(),
+    );
+    Ok(base.terms.total + e)
+}
+
 /// The refined pose (see the module documentation); `h` itself when `steps = 0`.
 #[allow(clippy::too_many_arguments)]
 pub fn refine(

@@ -11,6 +11,13 @@
 //!   along `−∇sdf` at the closest axis sample until that sample is `r/2` from the surface
 //!   (the cylinder then overlaps the object and `E_reg` stays on); recorded as a
 //!   [`NoteKind::CylinderMoved`] note. `mean_wrist` and `drift` keep referring to the input `w̄`.
+//! - **A wrist inside the object** (a mochi addition, `inside-margin` 0.05 m, 0 = off): noisy
+//!   captures (SPEC §9's 15 cm root noise) often put the whole arm into the object, so the
+//!   cylinder bounds the hand to the object's interior and the optimum is a hand squeezed out
+//!   sideways with little contact. When `sdf(w̄) < −inside-margin`, every cylinder of the phase
+//!   is translated along `∇sdf(w̄)` until `w̄` lies [`INSIDE_TARGET`] outside the surface (the
+//!   composer's wrist offset; the forearm direction is kept); also a
+//!   [`NoteKind::CylinderMoved`] note.
 //! - **≥ 3 persons**: the cylinders are pushed apart with [`repel`] first (object mesh given).
 
 use glam::Vec3;
@@ -64,10 +71,15 @@ pub struct GraspParams {
     pub min_frames: usize,
     /// Slack beyond `r` before a cylinder counts as missing the object (m, default 0.02).
     pub reach_margin: f32,
+    /// Depth of the mean wrist inside the object from which the cylinders are moved out (m,
+    /// default 0.05, 0 = off).
+    pub inside_margin: f32,
     /// Settling of the chosen grasp onto the surface (a mochi addition, on by default).
     pub settle: SettleParams,
     /// Contact refinement of the settled grasp (a mochi addition, on by default).
     pub refine: RefineParams,
+    /// Lowest-energy candidates settled and refined before the choice (default 1, 1..=64).
+    pub polish: usize,
 }
 
 impl Default for GraspParams {
@@ -87,8 +99,10 @@ impl Default for GraspParams {
             samples: 2000,
             min_frames: 3,
             reach_margin: 0.02,
+            inside_margin: 0.05,
             settle: SettleParams::default(),
             refine: RefineParams::default(),
+            polish: 1,
         }
     }
 }
@@ -113,8 +127,14 @@ impl GraspParams {
         if !(self.reach_margin.is_finite() && self.reach_margin >= 0.0) {
             return Err(("reach-margin".into(), "must be finite and >= 0".into()));
         }
+        if !(self.inside_margin.is_finite() && self.inside_margin >= 0.0) {
+            return Err(("inside-margin".into(), "must be finite and >= 0".into()));
+        }
         if self.samples == 0 {
             return Err(("samples".into(), "must be >= 1".into()));
+        }
+        if !(1..=64).contains(&self.polish) {
+            return Err(("polish".into(), "must be between 1 and 64".into()));
         }
         sub("weights", self.weights.check())?;
         sub("cylinder", self.cylinder.check())?;
@@ -142,6 +162,7 @@ impl GraspParams {
             init_at: self.init_at,
             settle: self.settle.clone(),
             refine: self.refine.clone(),
+            polish: self.polish,
         }
     }
 }
@@ -219,6 +240,39 @@ pub fn reach_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, margin: f32) -> 
         "cylinder axis is {s:.3} m from the object (> r + margin = {:.3} m); moved by {:.3} m \
          towards the surface",
         r + margin,
+        shift.length()
+    ))
+}
+
+/// How far outside the surface [`inside_fallback`] puts the mean wrist (m).
+pub const INSIDE_TARGET: f32 = 0.005;
+
+/// Moves `cylinders` out of the object when their mean wrist lies deeper than `margin` inside
+/// it (see the module documentation); returns the reason when it did. `margin = 0` turns it off.
+pub fn inside_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, margin: f32) -> Option<String> {
+    let w = cylinders.mean_wrist;
+    let s = sdf.sample(w);
+    if margin <= 0.0 || !s.is_finite() || s >= -margin {
+        return None;
+    }
+    let g = sdf.gradient(w).normalize_or_zero();
+    if g == Vec3::ZERO {
+        return None;
+    }
+    let mut shift = g * (INSIDE_TARGET - s);
+    // The SDF gradient is a local direction: step until the wrist is really outside.
+    for _ in 0..4 {
+        let d = sdf.sample(w + shift);
+        if !d.is_finite() || d >= 0.5 * INSIDE_TARGET {
+            break;
+        }
+        shift += sdf.gradient(w + shift).normalize_or_zero() * (INSIDE_TARGET - d);
+    }
+    cylinders.translate(shift);
+    Some(format!(
+        "mean wrist is {:.3} m inside the object (> inside-margin = {margin:.3} m); cylinders \
+         moved by {:.3} m out of it",
+        -s,
         shift.length()
     ))
 }
@@ -329,7 +383,9 @@ pub fn grasp_scene(
     let mut grasps = Vec::new();
     for ((k, arm), input) in arms.iter_mut().zip(inputs) {
         let (pi, hand) = (arm.person, arm.hand);
-        if let Some(msg) = reach_fallback(&mut arm.cylinders, sdf, params.reach_margin) {
+        let moved = inside_fallback(&mut arm.cylinders, sdf, params.inside_margin)
+            .or_else(|| reach_fallback(&mut arm.cylinders, sdf, params.reach_margin));
+        if let Some(msg) = moved {
             tracing::warn!(person = pi, ?hand, phase = *k, "grasp fallback: {msg}");
             notes.push(GraspNote {
                 person: pi,

@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 
-use super::setup::{GraspParams, grasp_scene, reach_fallback};
+use super::setup::{GraspParams, INSIDE_TARGET, grasp_scene, inside_fallback, reach_fallback};
 use super::{GraspInit, Grasps, NoteKind};
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::geom::shapes::centered_box;
@@ -160,6 +160,61 @@ fn reach_fallback_puts_the_axis_within_half_a_radius_of_the_surface() {
     let copy = near.clone();
     assert!(reach_fallback(&mut near, &sdf, 0.02).is_none());
     assert_eq!(near, copy);
+}
+
+#[test]
+fn inside_fallback_moves_a_buried_wrist_just_outside_the_surface() {
+    let mesh = centered_box(HALF);
+    let sdf = sdf_of(&mesh);
+    // Wrist 6 cm inside the +x face (9 cm from the centre along x), forearm out along +x.
+    let wrist = Vec3::new(0.09, 0.0, 0.0);
+    let mut c: Cylinders = super::bench::forearm_cylinders(wrist, Vec3::new(0.25, 0.0, 0.0), 4);
+    let before = c.mean_segment();
+    let msg = inside_fallback(&mut c, &sdf, 0.02).expect("moved");
+    assert!(msg.contains("inside"), "{msg}");
+    let s = sdf.sample(c.mean_wrist);
+    assert!((s - INSIDE_TARGET).abs() < 0.003, "wrist sdf {s}");
+    // Out through the nearest (+x) face, by a translation.
+    assert!((c.mean_wrist - wrist).normalize().dot(Vec3::X) > 0.99);
+    let seg = c.mean_segment();
+    let d0 = (before.upper - before.lower).normalize();
+    assert!(d0.dot((seg.upper - seg.lower).normalize()) > 0.9999);
+    // 1 cm deep (under the 2 cm margin), outside, or switched off: left alone.
+    for (w, margin) in [(0.14, 0.02), (0.2, 0.02), (0.09, 0.0)] {
+        let mut k = super::bench::forearm_cylinders(Vec3::new(w, 0.0, 0.0), Vec3::X * 0.25, 4);
+        let copy = k.clone();
+        assert!(inside_fallback(&mut k, &sdf, margin).is_none(), "w {w}");
+        assert_eq!(k, copy);
+    }
+}
+
+#[test]
+fn a_wrist_inside_the_object_is_moved_out_with_a_note() {
+    let mesh = centered_box(HALF);
+    let sdf = sdf_of(&mesh);
+    // The wrist 8 cm inside the +x face.
+    let s = scene(mesh.clone(), Vec3::new(-0.08, 0.0, 0.0));
+    let g = run(&s, &phases(FrameRange::new(10, 30)), &sdf, &small(50));
+    assert_eq!(g.grasps.len(), 1);
+    let moved: Vec<_> = g
+        .notes
+        .iter()
+        .filter(|n| n.kind == NoteKind::CylinderMoved)
+        .collect();
+    assert_eq!(moved.len(), 1, "{:?}", g.notes);
+    assert!(moved[0].message.contains("inside"), "{}", moved[0].message);
+    // The grasp's wrist ends outside the box; drift refers to the buried input wrist.
+    let h = &g.grasps[0].h;
+    assert!(sdf.sample(Vec3::new(h[3], h[4], h[5])) > 0.0);
+    let input = Vec3::new(HALF.x - 0.08, 0.0, 0.0);
+    assert!(g.grasps[0].mean_wrist.distance(input) < 0.02);
+    // With the fallback off, no note.
+    let off = GraspParams {
+        inside_margin: 0.0,
+        ..small(50)
+    };
+    let g = run(&s, &phases(FrameRange::new(10, 30)), &sdf, &off);
+    assert!(g.notes.is_empty(), "{:?}", g.notes);
 }
 
 #[test]

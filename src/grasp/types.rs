@@ -98,7 +98,8 @@ pub struct Grasps {
 pub enum NoteKind {
     /// Not optimised (e.g. fewer than 3 frames); no [`PhaseGrasp`] for it.
     Skipped,
-    /// The cylinder axis missed the object; the cylinders were moved onto the surface.
+    /// The cylinder axis missed the object, or its mean wrist lay inside it; the cylinders
+    /// were moved onto the surface.
     CylinderMoved,
 }
 
