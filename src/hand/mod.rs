@@ -5,6 +5,10 @@
 //! - [`asset`]: the [`HandAsset`] data model, load/save/validate and mirroring to the left hand.
 //! - [`convert`]: the converter from the MakeHuman files (`base.obj`, `default.mhskel`,
 //!   `default_weights.mhw`) to the committed asset `assets/hand/right_hand.json`.
+//! - [`derive`]: the derived data (limits, prior, palm/contact vertices, keypoints) of any
+//!   skinned right-hand mesh.
+//! - [`model_file`]: the [`HandSource`] trait — the built-in hand, a mochi asset file, or a
+//!   user-supplied MANO / SMPL-X `.npz`.
 //! - [`kinematics`]: forward kinematics and skinning for `h ∈ R^51`.
 //!
 //! # Frame conventions (wrist-local, metres)
@@ -35,14 +39,17 @@
 
 pub mod asset;
 pub mod convert;
+pub mod derive;
 pub mod grad;
 pub mod kinematics;
+pub mod model_file;
 
 use std::path::PathBuf;
 
 pub use asset::{HandAsset, JointLimit, Keypoint, PosePrior, Side};
 pub use convert::convert_makehuman;
 pub use kinematics::{POSE_DIM, PosedHand, forward, mirror_pose};
+pub use model_file::{Builtin, HandSource, ModelFile, ModelFormat};
 
 /// Number of hand joints (wrist + 15 finger joints).
 pub const NUM_JOINTS: usize = 16;

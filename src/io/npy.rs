@@ -25,6 +25,13 @@ pub fn read_npy_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), DataError> {
 /// Read the array `key` of an `.npz` archive (as written by `numpy.savez`, compressed or not):
 /// `(shape, data)`, `data` row-major. A missing key is an error listing the keys present.
 pub fn read_npz_f32(path: &Path, key: &str) -> Result<(Vec<usize>, Vec<f32>), DataError> {
+    let bytes = npz_entry(path, key)?;
+    decode_npy_f32(&bytes).map_err(|m| npz_error(path, format!("array `{key}`: {m}")))
+}
+
+/// The bytes of the `.npy` entry `key` of an `.npz` archive; a missing key is an error listing
+/// the keys present.
+fn npz_entry(path: &Path, key: &str) -> Result<Vec<u8>, DataError> {
     let mut archive =
         npyz::npz::NpzArchive::open(path).map_err(|e| npz_error(path, e.to_string()))?;
     let entry_name = npyz::npz::file_name_from_array_name(key);
@@ -54,7 +61,7 @@ pub fn read_npz_f32(path: &Path, key: &str) -> Result<(Vec<usize>, Vec<f32>), Da
             format!("no array `{key}` in the archive; {have} (set `npz-key`)"),
         ));
     };
-    decode_npy_f32(&bytes).map_err(|m| npz_error(path, format!("array `{key}`: {m}")))
+    Ok(bytes)
 }
 
 fn npz_error(path: &Path, message: String) -> DataError {
@@ -106,6 +113,13 @@ fn element_count(shape: &[usize]) -> Option<usize> {
 
 /// Decode an in-memory `.npy` file of floats.
 fn decode_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
+    let (shape, data) = decode_npy(bytes, false)?;
+    Ok((shape, data.into_iter().map(|v| v as f32).collect()))
+}
+
+/// Decode an in-memory `.npy` file of numbers as `f64`: floats always, integers
+/// (`i1`–`i8`, `u1`–`u8`) when `integers` is set (converted exactly up to 2⁵³).
+fn decode_npy(bytes: &[u8], integers: bool) -> Result<(Vec<usize>, Vec<f64>), String> {
     if bytes.len() < MAGIC.len() + 2 || &bytes[..MAGIC.len()] != MAGIC {
         return Err("not an npy file (bad magic string)".into());
     }
@@ -133,14 +147,21 @@ fn decode_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
     let header = parse_header(header)?;
     let payload = &rest[header_len..];
     let count = element_count(&header.shape).ok_or("the shape overflows `usize`")?;
-    let (little, size) = match header.descr.as_str() {
-        "<f4" | "=f4" => (true, 4),
-        ">f4" => (false, 4),
-        "<f8" | "=f8" => (true, 8),
-        ">f8" => (false, 8),
-        other => {
+    let d = header.descr.as_bytes();
+    let kind = (d.len() == 3 && matches!(d[0], b'<' | b'>' | b'=' | b'|'))
+        .then(|| (d[0] != b'>', d[1], d[2].wrapping_sub(b'0') as usize));
+    let (little, size, kind) = match kind {
+        Some((little, k @ b'f', size @ (4 | 8))) => (little, size, k),
+        Some((little, k @ (b'i' | b'u'), size @ (1 | 2 | 4 | 8))) if integers => (little, size, k),
+        _ => {
+            let expected = if integers {
+                "a float or integer type (`<f4`, `<f8`, `<i4`, `<i8`, `<u4`, …)"
+            } else {
+                "`<f4` (float32) or `<f8` (float64)"
+            };
             return Err(format!(
-                "dtype `{other}` is not supported; expected `<f4` (float32) or `<f8` (float64)"
+                "dtype `{}` is not supported; expected {expected}",
+                header.descr
             ));
         }
     };
@@ -159,34 +180,37 @@ fn decode_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
             payload.len()
         ));
     }
-    let payload = &payload[..needed];
-    let data: Vec<f32> = if size == 4 {
-        payload
-            .chunks_exact(4)
-            .map(|c| {
-                let b = [c[0], c[1], c[2], c[3]];
-                if little {
-                    f32::from_le_bytes(b)
-                } else {
-                    f32::from_be_bytes(b)
+    let data = payload[..needed]
+        .chunks_exact(size)
+        .map(|c| {
+            let mut b = [0u8; 8];
+            if little {
+                b[..size].copy_from_slice(c);
+            } else {
+                for (k, x) in c.iter().rev().enumerate() {
+                    b[k] = *x;
                 }
-            })
-            .collect()
-    } else {
-        payload
-            .chunks_exact(8)
-            .map(|c| {
-                let b = [c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]];
-                let v = if little {
-                    f64::from_le_bytes(b)
-                } else {
-                    f64::from_be_bytes(b)
-                };
-                v as f32
-            })
-            .collect()
-    };
+            }
+            let negative = kind == b'i' && b[size - 1] & 0x80 != 0;
+            if negative {
+                b[size..].fill(0xff);
+            }
+            match (kind, size) {
+                (b'f', 4) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                (b'f', _) => f64::from_le_bytes(b),
+                (b'i', _) => i64::from_le_bytes(b) as f64,
+                _ => u64::from_le_bytes(b) as f64,
+            }
+        })
+        .collect();
     Ok((header.shape, data))
+}
+
+/// Read the array `key` of an `.npz` archive as `f64`, accepting integer arrays too (e.g. the
+/// face and kinematic-tree tables of a body model): `(shape, data)`, `data` row-major.
+pub fn read_npz_f64(path: &Path, key: &str) -> Result<(Vec<usize>, Vec<f64>), DataError> {
+    let bytes = npz_entry(path, key)?;
+    decode_npy(&bytes, true).map_err(|m| npz_error(path, format!("array `{key}`: {m}")))
 }
 
 #[cfg(test)]
