@@ -131,3 +131,97 @@ fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     assert_eq!(ran, ["grasp", "hand-metrics", "hands"]);
     assert!(r.log.hits().contains(&"grasp-random"));
 }
+
+#[test]
+fn a_user_hand_model_feeds_every_stage1_step_and_an_edit_reruns_only_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = root().join("assets/demo");
+    // The user's model: here a copy of the built-in asset in mochi's JSON format.
+    let model = dir.path().join("my_hand.json");
+    let builtin = std::fs::read_to_string(root().join("assets/hand/right_hand.json")).unwrap();
+    std::fs::write(&model, &builtin).unwrap();
+    let base = PIPELINE.replace("SCENE", &demo.join("scene.toml").display().to_string());
+    let with_hand = base
+        .replace(
+            "[files]\n",
+            &format!("[files]\nmodel = \"{}\"\n", model.display()),
+        )
+        .replace(
+            "[steps.grasp]\ninputs = { scene = \"load\", contacts = \"contacts\", sdf = \"sdf\" }",
+            "[steps.hand-model]\ninputs = { model = \"files.model\" }\n\n[steps.grasp]\ninputs = { scene = \"load\", contacts = \"contacts\", sdf = \"sdf\", hand = \"hand-model\" }",
+        )
+        .replace(
+            "sdf = \"sdf\" }\nparams = { frames = 2, perturbations = 2, steps = 60, samples = 300, init",
+            "sdf = \"sdf\", hand = \"hand-model\" }\nparams = { frames = 2, perturbations = 2, steps = 60, samples = 300, init",
+        )
+        .replace(
+            "grasps = \"grasp\", sdf = \"sdf\" }",
+            "grasps = \"grasp\", sdf = \"sdf\", hand = \"hand-model\" }",
+        )
+        .replace(
+            "grasps = [\"grasp\", \"grasp-random\"] }",
+            "grasps = [\"grasp\", \"grasp-random\"], hand = \"hand-model\" }",
+        );
+    assert_eq!(with_hand.matches("hand = \"hand-model\"").count(), 4);
+    let registry = mochi::steps::registry();
+    let run = |text: &str, name: &str| {
+        let pipe = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&pipe, text).unwrap();
+        let opts = RunOptions::new(dir.path().join("cache"), dir.path().join(name));
+        let cfg = PipelineConfig::load(&pipe).unwrap();
+        let plan = graph::plan(cfg, &registry).unwrap();
+        graph::run(&plan, &opts).unwrap()
+    };
+    let plain = run(&base, "plain");
+    assert!(plain.log.ran().contains(&"grasp"));
+    let r = run(&with_hand, "user");
+    let mut ran = r.log.ran();
+    ran.sort();
+    assert_eq!(
+        ran,
+        [
+            "grasp",
+            "grasp-random",
+            "hand-metrics",
+            "hand-model",
+            "hands"
+        ]
+    );
+    // The same hand gives the same grasps as the built-in default.
+    let grasps = |name: &str| {
+        std::fs::read_to_string(dir.path().join(name).join("grasps/grasps.json")).unwrap()
+    };
+    assert_eq!(grasps("plain"), grasps("user"));
+    // Editing the model file re-runs the hand model and the three steps that read it.
+    std::fs::write(
+        &model,
+        builtin.replacen("\"source\":\"", "\"source\":\"edited copy of ", 1),
+    )
+    .unwrap();
+    assert_ne!(std::fs::read_to_string(&model).unwrap(), builtin);
+    let r = run(&with_hand, "user");
+    let mut ran = r.log.ran();
+    ran.sort();
+    assert_eq!(
+        ran,
+        [
+            "grasp",
+            "grasp-random",
+            "hand-metrics",
+            "hand-model",
+            "hands"
+        ]
+    );
+    // A format the file is not is a clear error naming the node.
+    let bad = with_hand.replace(
+        "[steps.hand-model]\ninputs = { model = \"files.model\" }",
+        "[steps.hand-model]\ninputs = { model = \"files.model\" }\nparams = { format = \"mano\" }",
+    );
+    let pipe = dir.path().join("bad.toml");
+    std::fs::write(&pipe, &bad).unwrap();
+    let cfg = PipelineConfig::load(&pipe).unwrap();
+    let plan = graph::plan(cfg, &registry).unwrap();
+    let opts = RunOptions::new(dir.path().join("cache"), dir.path().join("bad"));
+    let e = format!("{:#}", graph::run(&plan, &opts).unwrap_err());
+    assert!(e.contains("hand-model") && e.contains("v_template"), "{e}");
+}

@@ -94,6 +94,15 @@ impl Default for BatchConfig {
     }
 }
 
+/// One candidate's result: its score (the total energy, or after polishing the refined
+/// objective), pose, contacts and cylinder frame.
+struct Candidate {
+    score: f32,
+    h: [f32; POSE_DIM],
+    contacts: [u16; 4],
+    frame: usize,
+}
+
 /// Which phase a batch optimises (for the seed and the result).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PhaseId {
@@ -215,7 +224,7 @@ pub fn optimise_phase(
     let n = chosen.len() * per;
     let sdf = problem.object.sdf;
     let use_cyl = config.init == GraspInit::Cylinder && problem.lambda_reg > 0.0;
-    let run = |c: usize| -> Result<(f32, [f32; POSE_DIM], [u16; 4], usize), HandError> {
+    let run = |c: usize| -> Result<Candidate, HandError> {
         let frame = &cylinders.frames[chosen[c / per]];
         let mut rng = ChaCha8Rng::seed_from_u64(candidate_seed(seed, id, c));
         let h0 = match config.init {
@@ -268,14 +277,19 @@ pub fn optimise_phase(
             false,
         )?;
         progress.inc(1);
-        Ok((fin.terms.total, out.h, out.contacts, frame.frame))
+        Ok(Candidate {
+            score: fin.terms.total,
+            h: out.h,
+            contacts: out.contacts,
+            frame: frame.frame,
+        })
     };
     let results: Vec<Result<_, HandError>> = (0..n).into_par_iter().map(run).collect();
     let mut ranked = Vec::with_capacity(n);
     let mut first_err = None;
-    for (c, r) in results.into_iter().enumerate() {
+    for r in results {
         match r {
-            Ok(r) if r.0.is_finite() => ranked.push((c, r)),
+            Ok(r) if r.score.is_finite() => ranked.push(r),
             Ok(_) => {}
             Err(e) => {
                 first_err.get_or_insert(e);
@@ -288,56 +302,70 @@ pub fn optimise_phase(
         );
     }
     // Lowest total first, ties by candidate index (a stable sort of candidate order).
-    ranked.sort_by(|a, b| a.1.0.total_cmp(&b.1.0));
+    ranked.sort_by(|a, b| a.score.total_cmp(&b.score));
     ranked.truncate(config.polish.max(1));
     let lambda = if use_cyl { problem.lambda_reg } else { 0.0 };
     let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
-    let polish =
-        |(_, (_, h, contacts, frame)): &(usize, (f32, [f32; POSE_DIM], [u16; 4], usize))| {
-            let segment = cylinders
-                .frames
-                .iter()
-                .find(|f| f.frame == *frame)
-                .map(|f| f.segment().lower_part(wbar, -0.02))
-                .unwrap_or(late);
-            let reg = RegCylinder {
-                segment,
-                radius: cylinders.radius,
-            };
-            let cyl = use_cyl.then_some(&reg);
-            let h = settle(asset, h, sdf, &config.settle)?;
-            let h = refine(
-                problem.hand,
-                &problem.object,
-                &h,
-                contacts,
-                cyl,
-                problem.weights,
-                lambda,
-                &config.refine,
-            )?;
-            let h = settle(asset, &h, sdf, &config.settle)?;
-            let score = objective(
-                problem.hand,
-                &problem.object,
-                &h,
-                contacts,
-                cyl,
-                problem.weights,
-                lambda,
-                &config.refine,
-            )?;
-            Ok::<_, HandError>((score, h, *contacts, *frame, reg))
+    let polish = |c: &Candidate| {
+        let Candidate {
+            h, contacts, frame, ..
+        } = c;
+        let segment = cylinders
+            .frames
+            .iter()
+            .find(|f| f.frame == *frame)
+            .map(|f| f.segment().lower_part(wbar, -0.02))
+            .unwrap_or(late);
+        let reg = RegCylinder {
+            segment,
+            radius: cylinders.radius,
         };
+        let cyl = use_cyl.then_some(&reg);
+        let h = settle(asset, h, sdf, &config.settle)?;
+        let h = refine(
+            problem.hand,
+            &problem.object,
+            &h,
+            contacts,
+            cyl,
+            problem.weights,
+            lambda,
+            &config.refine,
+        )?;
+        let h = settle(asset, &h, sdf, &config.settle)?;
+        let score = objective(
+            problem.hand,
+            &problem.object,
+            &h,
+            contacts,
+            cyl,
+            problem.weights,
+            lambda,
+            &config.refine,
+        )?;
+        let polished = Candidate {
+            score,
+            h,
+            contacts: *contacts,
+            frame: *frame,
+        };
+        Ok::<_, HandError>((polished, reg))
+    };
     let polished: Vec<Result<_, HandError>> = ranked.par_iter().map(polish).collect();
-    let mut best: Option<(f32, [f32; POSE_DIM], [u16; 4], usize, RegCylinder)> = None;
+    let mut best: Option<(Candidate, RegCylinder)> = None;
     for r in polished {
         let r = r?;
-        if r.0.is_finite() && best.as_ref().is_none_or(|b| r.0 < b.0) {
+        if r.0.score.is_finite() && best.as_ref().is_none_or(|b| r.0.score < b.0.score) {
             best = Some(r);
         }
     }
-    let Some((_, h, contacts, frame, reg)) = best else {
+    let Some((
+        Candidate {
+            h, contacts, frame, ..
+        },
+        reg,
+    )) = best
+    else {
         return Err(HandError::Pose(
             "every polished candidate ended non-finite".into(),
         ));

@@ -170,6 +170,6 @@ pub fn quality(g: &PhaseGrasp, hand: &HandModel, sdf: &SdfGrid) -> anyhow::Resul
 
 /// The right hand model.
 pub fn right_hand() -> anyhow::Result<HandModel> {
-    let [_, right] = hand_models()?;
+    let [_, right] = hand_models(&crate::hand::HandModels::builtin()?);
     Ok(right)
 }

@@ -32,7 +32,7 @@ use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
 use super::volume::SampleGrid;
 use crate::geom::mesh_query::MeshQuery;
 use crate::geom::sdf::{SdfGrid, sample_surface};
-use crate::hand::{HandAsset, HandError, Side};
+use crate::hand::{HandError, HandModels};
 use crate::motion::contact::{ContactPhases, Hand};
 use crate::motion::cylinder::{
     ArmCylinder, CylinderError, CylinderParams, Cylinders, phase_cylinders, repel,
@@ -201,11 +201,10 @@ pub enum GraspError {
     Input(String),
 }
 
-/// The hand models of both sides (left = mirrored right).
-pub fn hand_models() -> Result<[HandModel; 2], HandError> {
-    let right = HandAsset::builtin(Side::Right)?;
-    let left = right.mirror_left();
-    Ok([HandModel::new(left), HandModel::new(right)])
+/// The grasp models of both sides of `hands` (`[left, right]`).
+pub fn hand_models(hands: &HandModels) -> [HandModel; 2] {
+    let [left, right] = hands.hands.clone();
+    [HandModel::new(left), HandModel::new(right)]
 }
 
 /// The `E_pen` sample grid of a mesh: `n` area-weighted surface samples.
@@ -315,11 +314,12 @@ pub fn grasp_scene(
     phases: &ContactPhases,
     sdf: &SdfGrid,
     params: &GraspParams,
+    hand: &HandModels,
     seed: u64,
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<Grasps, GraspError> {
     check_sdf_matches(&scene.mesh, sdf)?;
-    let hands = hand_models().map_err(|e| GraspError::Input(e.to_string()))?;
+    let hands = hand_models(hand);
     let samples = surface_grid(&scene.mesh, params.samples, seed ^ 0x5eed_0b1e);
     if samples.is_empty() {
         return Err(GraspError::Input(

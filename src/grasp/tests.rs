@@ -16,6 +16,10 @@ const HALF: Vec3 = Vec3::new(0.15, 0.1, 0.1);
 const OBJECT: Vec3 = Vec3::new(0.0, 0.8, 0.3);
 const T: usize = 40;
 
+fn builtin() -> crate::hand::HandModels {
+    crate::hand::HandModels::builtin().expect("builtin hands")
+}
+
 fn sdf_of(mesh: &Mesh) -> SdfGrid {
     let params = SdfParams {
         voxel: 0.01,
@@ -95,7 +99,7 @@ fn small(steps: usize) -> GraspParams {
 }
 
 fn run(scene: &Scene, phases: &ContactPhases, sdf: &SdfGrid, p: &GraspParams) -> Grasps {
-    grasp_scene(scene, phases, sdf, p, 7, &|_, _| {
+    grasp_scene(scene, phases, sdf, p, &builtin(), 7, &|_, _| {
         indicatif::ProgressBar::hidden()
     })
     .expect("grasp_scene")
@@ -304,6 +308,7 @@ fn an_sdf_of_another_mesh_is_a_clear_error() {
         &phases(FrameRange::new(10, 30)),
         &sdf,
         &small(10),
+        &builtin(),
         7,
         &|_, _| indicatif::ProgressBar::hidden(),
     )

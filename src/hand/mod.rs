@@ -49,7 +49,7 @@ use std::path::PathBuf;
 pub use asset::{HandAsset, JointLimit, Keypoint, PosePrior, Side};
 pub use convert::convert_makehuman;
 pub use kinematics::{POSE_DIM, PosedHand, forward, mirror_pose};
-pub use model_file::{Builtin, HandSource, ModelFile, ModelFormat};
+pub use model_file::{Builtin, HandModels, HandSource, ModelFile, ModelFormat};
 
 /// Number of hand joints (wrist + 15 finger joints).
 pub const NUM_JOINTS: usize = 16;

@@ -48,6 +48,28 @@ pub trait HandSource {
     }
 }
 
+/// Both hands of a model, `[left, right]` (the left one the mirror image of the right): the
+/// output of the `hand-model` step and what the Stage 1 steps take.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandModels {
+    /// `[left, right]`.
+    pub hands: [HandAsset; 2],
+}
+
+impl HandModels {
+    /// Both hands of `source`.
+    pub fn from_source(source: &dyn HandSource) -> Result<Self, HandError> {
+        Ok(Self {
+            hands: source.hands()?,
+        })
+    }
+
+    /// The built-in MakeHuman hands.
+    pub fn builtin() -> Result<Self, HandError> {
+        Self::from_source(&Builtin)
+    }
+}
+
 /// The built-in MakeHuman hand (`assets/hand/right_hand.json`).
 pub struct Builtin;
 
@@ -97,8 +119,9 @@ impl HandSource for ModelFile {
 }
 
 /// SMPL-X joints of the right hand in MANO order: wrist, then index, middle, pinky, ring, thumb.
-pub const SMPLX_RIGHT_HAND: [usize; NUM_JOINTS] =
-    [21, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53, 54];
+pub const SMPLX_RIGHT_HAND: [usize; NUM_JOINTS] = [
+    21, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53, 54,
+];
 
 /// One `.npz` array with its expected trailing shape.
 struct Arrays<'a> {
@@ -107,7 +130,11 @@ struct Arrays<'a> {
 
 impl Arrays<'_> {
     /// `(rows, data)` of a 2-d array `key` whose second dimension is `cols` (any when `None`).
-    fn matrix(&self, key: &str, cols: Option<usize>) -> Result<(usize, usize, Vec<f64>), HandError> {
+    fn matrix(
+        &self,
+        key: &str,
+        cols: Option<usize>,
+    ) -> Result<(usize, usize, Vec<f64>), HandError> {
         let (shape, data) = read_npz_f64(self.path, key)
             .map_err(|e| HandError::invalid(self.path, key, e.to_string()))?;
         match shape.as_slice() {
@@ -164,7 +191,9 @@ fn read_model(path: &Path) -> Result<Model, HandError> {
     let mut faces = Vec::with_capacity(f.len() / 3);
     for c in f.chunks_exact(3) {
         let t = [c[0], c[1], c[2]];
-        if t.iter().any(|&i| i < 0.0 || i.fract() != 0.0 || i as usize >= nv) {
+        if t.iter()
+            .any(|&i| i < 0.0 || i.fract() != 0.0 || i as usize >= nv)
+        {
             return Err(HandError::invalid(
                 path,
                 "f",
@@ -305,7 +334,11 @@ fn build(
     let z = (zc - zc.dot(x) * x).normalize_or_zero();
     let y = z.cross(x);
     if x == DVec3::ZERO || z == DVec3::ZERO {
-        return Err(HandError::invalid(path, "J_regressor", "degenerate hand frame"));
+        return Err(HandError::invalid(
+            path,
+            "J_regressor",
+            "degenerate hand frame",
+        ));
     }
     let frame = DMat3::from_cols(x, y, z).transpose();
     let mirror = if side == Side::Left { -1.0 } else { 1.0 };

@@ -229,7 +229,11 @@ fn a_mano_file_of_the_builtin_hand_gives_back_its_mesh_joints_and_weights() {
     let rest = forward(&a, &[0.0; 51]).expect("rest");
     let bent = forward(&a, &h).expect("bent");
     close(
-        &rest.vertices.iter().map(|v| v.to_array()).collect::<Vec<_>>(),
+        &rest
+            .vertices
+            .iter()
+            .map(|v| v.to_array())
+            .collect::<Vec<_>>(),
         &a.vertices,
         1e-5,
     );
@@ -261,7 +265,14 @@ fn a_left_mano_file_mirrors_to_the_same_right_hand() {
     let right = dir.path().join("MANO_RIGHT.npz");
     let left = dir.path().join("MANO_LEFT.npz");
     write_model(&right, &b, NUM_JOINTS, &map, &[], Some(&mano_tree()));
-    write_model(&left, &b.mirror_left(), NUM_JOINTS, &map, &[], Some(&mano_tree()));
+    write_model(
+        &left,
+        &b.mirror_left(),
+        NUM_JOINTS,
+        &map,
+        &[],
+        Some(&mano_tree()),
+    );
     let src = |path: &Path, side| ModelFile {
         path: path.to_path_buf(),
         format: ModelFormat::Mano,
@@ -330,9 +341,7 @@ fn bad_model_files_name_the_array() {
     // A foreign kinematic tree (every joint on the wrist); a file without one is accepted.
     let wrong = dir.path().join("wrong.npz");
     let mut kin = mano_tree();
-    for j in 1..NUM_JOINTS {
-        kin[j] = 0.0;
-    }
+    kin[1..NUM_JOINTS].fill(0.0);
     write_model(&wrong, &b, NUM_JOINTS, &map, &[], Some(&kin));
     let e = load_mano(&wrong, Side::Right).unwrap_err().to_string();
     assert!(e.contains("kintree_table"), "{e}");

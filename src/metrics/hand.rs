@@ -33,7 +33,7 @@ use super::contact::{contact_coverage, penetration_stats, sample_depths};
 use crate::geom::mesh_query::{MeshQuery, MeshQueryError};
 use crate::geom::sdf::sample_surface;
 use crate::grasp::{Grasps, PhaseGrasp};
-use crate::hand::{HandAsset, HandError, POSE_DIM, Side, forward};
+use crate::hand::{HandAsset, HandError, HandModels, POSE_DIM, forward};
 use crate::motion::contact::Hand;
 use crate::scene::Mesh;
 
@@ -225,6 +225,7 @@ pub fn summarize(figures: &[GraspFigures]) -> HandSummary {
 pub fn grasps_summary(
     grasps: &Grasps,
     mesh: &Mesh,
+    hands: &HandModels,
     samples: usize,
 ) -> Result<(Vec<GraspFigures>, HandSummary), HandMetricsError> {
     let query = MeshQuery::new(mesh).map_err(|source| HandMetricsError::Mesh {
@@ -235,16 +236,7 @@ pub fn grasps_summary(
         .into_iter()
         .map(|(p, _)| p)
         .collect();
-    let side_err = |source| HandMetricsError::Hand {
-        person: 0,
-        hand: Hand::Right,
-        phase: 0,
-        source,
-    };
-    let assets = [
-        HandAsset::builtin(Side::Left).map_err(side_err)?,
-        HandAsset::builtin(Side::Right).map_err(side_err)?,
-    ];
+    let assets = &hands.hands;
     let figures = grasps
         .grasps
         .iter()

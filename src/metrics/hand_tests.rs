@@ -1,6 +1,7 @@
 use super::*;
 use crate::geom::shapes::{add_box, centered_box};
 use crate::grasp::{EnergyTerms, GraspInit};
+use crate::hand::{HandModels, Side};
 use crate::motion::contact::FrameRange;
 
 const HALF: Vec3 = Vec3::new(0.15, 0.1, 0.1);
@@ -230,7 +231,7 @@ fn figures_and_pooling() {
         steps: 1,
         notes: vec![],
     };
-    let (figs, s) = grasps_summary(&grasps, &mesh, 500).unwrap();
+    let (figs, s) = grasps_summary(&grasps, &mesh, &HandModels::builtin().unwrap(), 500).unwrap();
     assert_eq!(figs.len(), 2);
     assert!(
         (figs[0].drift_cm - 5.0).abs() < 1e-4,
@@ -250,6 +251,8 @@ fn figures_and_pooling() {
     // A corrupt pose is an error naming the grasp.
     let mut bad = grasps.clone();
     bad.grasps[1].h.truncate(3);
-    let e = grasps_summary(&bad, &mesh, 10).unwrap_err().to_string();
+    let e = grasps_summary(&bad, &mesh, &HandModels::builtin().unwrap(), 10)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("phase 1"), "{e}");
 }

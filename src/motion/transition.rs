@@ -58,7 +58,7 @@ use thiserror::Error;
 
 use crate::geom::sdf::SdfGrid;
 use crate::grasp::{Grasps, PhaseGrasp};
-use crate::hand::{HandAsset, HandError, NUM_JOINTS, POSE_DIM, PosedHand, Side, forward};
+use crate::hand::{HandAsset, HandError, HandModels, NUM_JOINTS, POSE_DIM, PosedHand, forward};
 use crate::motion::contact::{ContactPhases, Hand};
 use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, Scene};
 
@@ -574,6 +574,7 @@ pub fn scene_hands(
     phases: &ContactPhases,
     grasps: &Grasps,
     sdf: &SdfGrid,
+    hands: &HandModels,
     params: &TransitionParams,
 ) -> Result<SceneHands, TransitionError> {
     if phases.hands.len() != scene.persons.len() {
@@ -583,13 +584,10 @@ pub fn scene_hands(
             scene.persons.len()
         )));
     }
-    let assets = [
-        HandAsset::builtin(Side::Left)?,
-        HandAsset::builtin(Side::Right)?,
-    ];
+    let assets = &hands.hands;
     let persons = (0..scene.persons.len())
         .into_par_iter()
-        .map(|i| person_hands(scene, i, phases, grasps, sdf, params, &assets))
+        .map(|i| person_hands(scene, i, phases, grasps, sdf, params, assets))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(SceneHands { persons })
 }

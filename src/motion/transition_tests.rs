@@ -2,6 +2,7 @@ use super::*;
 use crate::geom::sdf::SdfParams;
 use crate::geom::shapes::centered_box;
 use crate::grasp::{EnergyTerms, GraspInit};
+use crate::hand::{HandModels, Side};
 use crate::motion::contact::{FrameRange, Interaction, Phase};
 use crate::scene::{Mesh, ObjectTrack, Pose};
 
@@ -197,7 +198,15 @@ fn body_wrist_of_a_hanging_arm() {
 
 fn run(rotated: bool, params: &TransitionParams) -> (Scene, Grasps, PersonHands) {
     let (scene, phases, grasps) = scene(rotated);
-    let hands = scene_hands(&scene, &phases, &grasps, &box_sdf(), params).unwrap();
+    let hands = scene_hands(
+        &scene,
+        &phases,
+        &grasps,
+        &box_sdf(),
+        &HandModels::builtin().unwrap(),
+        params,
+    )
+    .unwrap();
     (scene, grasps, hands.persons.into_iter().next().unwrap())
 }
 
@@ -400,10 +409,24 @@ fn mismatched_inputs_are_errors() {
     let (scene, mut phases, mut grasps) = scene(false);
     let sdf = box_sdf();
     grasps.grasps[0].h.pop();
-    let e = scene_hands(&scene, &phases, &grasps, &sdf, &TransitionParams::default());
+    let e = scene_hands(
+        &scene,
+        &phases,
+        &grasps,
+        &sdf,
+        &HandModels::builtin().unwrap(),
+        &TransitionParams::default(),
+    );
     assert!(matches!(e, Err(TransitionError::Grasp { .. })));
     phases.hands.clear();
-    let e = scene_hands(&scene, &phases, &grasps, &sdf, &TransitionParams::default());
+    let e = scene_hands(
+        &scene,
+        &phases,
+        &grasps,
+        &sdf,
+        &HandModels::builtin().unwrap(),
+        &TransitionParams::default(),
+    );
     assert!(matches!(e, Err(TransitionError::Shape(_))));
     assert!(
         TransitionParams {

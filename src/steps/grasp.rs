@@ -2,7 +2,8 @@
 //! cylinder-bounded hand optimisation per (person, hand, contact phase).
 //!
 //! - Inputs: `scene` — a [`Scene`]; `contacts` — [`ContactPhases`]; `sdf` — the object's
-//!   [`SdfGrid`] (from the `sdf` step).
+//!   [`SdfGrid`] (from the `sdf` step); `hand` (optional) — [`HandModels`] from the
+//!   `hand-model` step (default: the built-in hand).
 //! - Output: [`Grasps`] (per phase the hand pose `h` in the object frame, every energy term,
 //!   contacts, mean wrist, drift, fraction inside the cylinder; skipped phases and fallbacks as
 //!   notes).
@@ -20,6 +21,7 @@ use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::grasp::setup::{GraspParams, grasp_scene};
+use crate::hand::HandModels;
 use crate::motion::contact::ContactPhases;
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -39,6 +41,7 @@ impl Step for Grasp {
             Slot::value::<Scene>("scene"),
             Slot::value::<ContactPhases>("contacts"),
             Slot::value::<SdfGrid>("sdf"),
+            Slot::value::<HandModels>("hand").optional(),
         ]
     }
 
@@ -50,7 +53,8 @@ impl Step for Grasp {
         let scene = inputs.value::<Scene>("scene")?;
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        grasp_scene(scene, phases, sdf, p, ctx.seed, &|len, what| {
+        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        grasp_scene(scene, phases, sdf, p, &hand, ctx.seed, &|len, what| {
             ctx.progress(len, what)
         })
         .map_err(StepError::bad_input)

@@ -2,7 +2,8 @@
 //! of one scene, as a table.
 //!
 //! - Inputs: `scene` — the [`Scene`] whose object was grasped; `grasps` — gathers [`Grasps`]
-//!   (e.g. the cylinder-bounded grasps and the no-cylinder ablation).
+//!   (e.g. the cylinder-bounded grasps and the no-cylinder ablation); `hand` (optional) — the
+//!   `hand-model` step's hands the grasps were made with (default: the built-in hand).
 //! - Output: a [`Table`], one row per `grasps` input labelled `(scene, method)` by node names;
 //!   columns [`COLUMNS`]: contact coverage (%), penetration mean and max (cm), mean E_fc, share
 //!   of the hand inside the cylinder (%), wrist drift from the mean input wrist (cm), and the
@@ -66,6 +67,7 @@ impl Step for HandMetrics {
         vec![
             Slot::value::<Scene>("scene"),
             Slot::many::<Grasps>("grasps"),
+            Slot::value::<crate::hand::HandModels>("hand").optional(),
         ]
     }
 
@@ -79,10 +81,11 @@ impl Step for HandMetrics {
     fn run(ctx: &Ctx, p: &HandMetricsParams, inputs: &Inputs) -> Result<Table, StepError> {
         let scene = inputs.value::<Scene>("scene")?;
         let label = super::evaluate::scene_label(ctx.node);
+        let hand = super::hand_model::hands_or_builtin(inputs)?;
         let mut rows = Vec::new();
         for (node, grasps) in inputs.many::<Grasps>("grasps")? {
-            let (_, s) =
-                grasps_summary(grasps, &scene.mesh, p.samples).map_err(StepError::bad_input)?;
+            let (_, s) = grasps_summary(grasps, &scene.mesh, &hand, p.samples)
+                .map_err(StepError::bad_input)?;
             rows.push(Row {
                 label: vec![
                     ("scene".into(), label.clone()),

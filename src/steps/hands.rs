@@ -3,7 +3,8 @@
 //! optimised grasp during contact, opening in the post-contact second.
 //!
 //! - Inputs: `scene` — a [`Scene`]; `contacts` — [`ContactPhases`]; `grasps` — [`Grasps`] (from
-//!   the `grasp` step); `sdf` — the object's [`SdfGrid`].
+//!   the `grasp` step); `sdf` — the object's [`SdfGrid`]; `hand` (optional) — the
+//!   `hand-model` step's hands (default: the built-in hand; use the grasp step's).
 //! - Output: [`SceneHands`] (per person `T × 2 × 51` object-frame hand poses, `T × 52 × 3` world
 //!   joints, closing weights, states, push-out flags).
 //! - Params: [`TransitionParams`] (`max-distance` 0.15 m, `rest` = `prior-mean` | `flat`,
@@ -38,6 +39,7 @@ impl Step for Hands {
             Slot::value::<ContactPhases>("contacts"),
             Slot::value::<Grasps>("grasps"),
             Slot::value::<SdfGrid>("sdf"),
+            Slot::value::<crate::hand::HandModels>("hand").optional(),
         ]
     }
 
@@ -50,7 +52,8 @@ impl Step for Hands {
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let grasps = inputs.value::<Grasps>("grasps")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        scene_hands(scene, phases, grasps, sdf, p).map_err(StepError::bad_input)
+        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        scene_hands(scene, phases, grasps, sdf, &hand, p).map_err(StepError::bad_input)
     }
 
     fn export(hands: &SceneHands, dir: &Path) -> Result<Vec<PathBuf>, StepError> {

@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod evaluate;
 pub mod grasp;
 pub mod hand_metrics;
+pub mod hand_model;
 pub mod hands;
 pub mod load;
 pub mod metrics;
@@ -27,6 +28,7 @@ pub fn registry() -> Registry {
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
         .with::<sdf::ObjectMesh>()
+        .with::<hand_model::HandModelStep>()
         .with::<grasp::Grasp>()
         .with::<hands::Hands>()
         .with::<hand_metrics::HandMetrics>()

@@ -1,0 +1,98 @@
+//! `hand-model`: the hand model of Stage 1 — the built-in MakeHuman hand, or a user-supplied
+//! model file behind the same [`HandSource`] trait (SPEC §3; see [`crate::hand::model_file`]).
+//!
+//! - Inputs: `model` (optional file): a mochi hand asset `.json`, a MANO `.npz` or an SMPL-X
+//!   `.npz`; without it, the built-in hand.
+//! - Output: [`HandModels`] (`[left, right]`, left = mirrored right), taken by the `hand` input
+//!   of `grasp`, `hands` and `hand-metrics` (connect the same node to all three).
+//! - Params: [`HandModelParams`]: `format` = `mochi` | `mano` | `smplx` (default `mochi`),
+//!   `side` = `right` | `left` — the hand a MANO file models (default `right`).
+//! - Key parts: the model file's digest, params, `VERSION`.
+//! - Export: `right_hand.json` (the derived right-hand asset, for inspection; it derives from
+//!   the user's model file, so its licence applies).
+//!
+//! Versions: 1 — first version.
+
+use std::borrow::Cow;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
+use crate::hand::{Builtin, HandModels, HandSource, ModelFile, ModelFormat, Side};
+
+/// The `hand-model` step.
+pub struct HandModelStep;
+
+/// Parameters of [`HandModelStep`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct HandModelParams {
+    /// Format of the `model` file.
+    #[serde(default)]
+    pub format: ModelFormat,
+    /// The hand a MANO file models.
+    #[serde(default = "right")]
+    pub side: Side,
+}
+
+fn right() -> Side {
+    Side::Right
+}
+
+impl Default for HandModelParams {
+    fn default() -> Self {
+        Self {
+            format: ModelFormat::Mochi,
+            side: Side::Right,
+        }
+    }
+}
+
+/// The hands connected to a step's optional `hand` input, or the built-in ones.
+pub fn hands_or_builtin<'a>(inputs: &'a Inputs) -> Result<Cow<'a, HandModels>, StepError> {
+    match inputs.optional::<HandModels>("hand")? {
+        Some(h) => Ok(Cow::Borrowed(h)),
+        None => HandModels::builtin()
+            .map(Cow::Owned)
+            .map_err(StepError::internal),
+    }
+}
+
+impl Step for HandModelStep {
+    const NAME: &'static str = "hand-model";
+    const VERSION: u32 = 1;
+    type Params = HandModelParams;
+    type Output = HandModels;
+
+    fn slots() -> Vec<Slot> {
+        vec![Slot::file("model").optional()]
+    }
+
+    fn run(_: &Ctx, p: &HandModelParams, inputs: &Inputs) -> Result<HandModels, StepError> {
+        let source: Box<dyn HandSource> = match inputs.optional_file("model") {
+            Some(f) => Box::new(ModelFile {
+                path: f.path.clone(),
+                format: p.format,
+                side: p.side,
+            }),
+            None if p.format == ModelFormat::Mochi => Box::new(Builtin),
+            None => {
+                return Err(StepError::bad_input(format!(
+                    "`format = \"{}\"` needs a `model` file input",
+                    match p.format {
+                        ModelFormat::Mano => "mano",
+                        _ => "smplx",
+                    }
+                )));
+            }
+        };
+        HandModels::from_source(source.as_ref()).map_err(StepError::bad_input)
+    }
+
+    fn export(hands: &HandModels, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+        let path = dir.join("right_hand.json");
+        hands.hands[1].save(&path).map_err(StepError::internal)?;
+        Ok(vec![path])
+    }
+}
