@@ -9,8 +9,8 @@
 //! - a **coarse dense grid** of signed distances at the nodes `origin + i·voxel`
 //!   (`i ∈ [0, dims)`), covering the mesh bounds plus `padding`, trilinearly interpolated;
 //! - **fine bricks** in the narrow band: every coarse cell that may contain a point with
-//!   `|d| < band` (test: the smallest `|d|` of its 8 corners is below `band + cell diagonal`,
-//!   `d` being 1-Lipschitz) is subdivided into `refine³` fine cells whose `(refine + 1)³` nodes
+//!   `|d| < band` (test: the smallest `|d|` of its 8 corners is below `band + half the cell
+//!   diagonal` — every point of a cell is that close to a corner and `d` is 1-Lipschitz) is subdivided into `refine³` fine cells whose `(refine + 1)³` nodes
 //!   are stored as one brick. Neighbouring bricks share bit-identical boundary nodes (positions
 //!   are computed from the global fine index), so inside the band the field is the continuous
 //!   trilinear interpolant of the fine lattice (`voxel / refine`). The field jumps (by the coarse
@@ -25,8 +25,11 @@
 //! is computed independently at a position that does not depend on the schedule, so the result
 //! is byte-identical for any thread count.
 //!
+//! Brick values are stored as 16-bit integers in units of [`BRICK_STEP`] (4 µm, saturating at
+//! ±131 mm — far outside the band), half the memory of `f32`, so twice the bricks fit the cap.
+//!
 //! **Size cap.** When the coarse grid alone would exceed `max_cells` nodes, or coarse nodes plus
-//! brick nodes would, `voxel` is multiplied by 1.25 and the bake starts again (the fine voxel
+//! half the brick nodes would, `voxel` is multiplied by 1.25 and the bake starts again (the fine voxel
 //! `voxel / refine` grows with it); the voxel actually used is [`SdfGrid::voxel`].
 //!
 //! **Outside the grid box** the field is `sample(c) + |p − c|`, `c` the point clamped to the box
@@ -47,6 +50,15 @@ use crate::scene::Mesh;
 /// Marker of a coarse cell without a fine brick.
 const NO_BRICK: u32 = u32::MAX;
 
+/// Quantum of the 16-bit brick values, metres (4 µm: ±131 mm, rounding error ≤ 2 µm).
+pub const BRICK_STEP: f32 = 4e-6;
+
+fn encode_brick(d: f32) -> i16 {
+    (d / BRICK_STEP)
+        .round()
+        .clamp(i16::MIN as f32, i16::MAX as f32) as i16
+}
+
 /// Parameters of [`SdfGrid::bake`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
@@ -61,7 +73,8 @@ pub struct SdfParams {
     /// Half-width of the narrow band covered by fine bricks, metres (default 1 cm); 0 disables
     /// the bricks.
     pub band: f32,
-    /// Cap on stored values (coarse nodes + brick nodes), default 4 M (16 MB); exceeding it
+    /// Cap on stored values (coarse nodes + half the 16-bit brick nodes), default 4 M (16 MB
+    /// plus the cell map); exceeding it
     /// coarsens `voxel` by 1.25× until it fits (see the module documentation).
     pub max_cells: usize,
 }
@@ -113,7 +126,7 @@ struct SdfGridRaw {
     values: Vec<f32>,
     refine: u32,
     brick_of_cell: Vec<u32>,
-    bricks: Vec<f32>,
+    bricks: Vec<i16>,
 }
 
 /// A baked signed distance field (see the module documentation); a cacheable step output.
@@ -129,8 +142,9 @@ pub struct SdfGrid {
     /// Per coarse cell (x fastest, `(nx−1)·(ny−1)·(nz−1)`), its brick slot or [`NO_BRICK`];
     /// empty when there are no bricks.
     brick_of_cell: Vec<u32>,
-    /// Brick node values, `(refine+1)³` per brick, x fastest within a brick.
-    bricks: Vec<f32>,
+    /// Brick node values in units of [`BRICK_STEP`] (saturating), `(refine+1)³` per brick, x
+    /// fastest within a brick.
+    bricks: Vec<i16>,
 }
 
 impl From<SdfGrid> for SdfGridRaw {
@@ -305,7 +319,10 @@ impl SdfGrid {
             });
         }
         let (cx, cy, cz) = (nx - 1, ny - 1, nz - 1);
-        let reach = p.band + voxel * 3f32.sqrt();
+        // Every point of a cell lies within half its diagonal of a corner, and `d` is
+        // 1-Lipschitz: a cell holds a point with |d| < band only if a corner has
+        // |d| < band + diagonal / 2.
+        let reach = p.band + 0.5 * voxel * 3f32.sqrt();
         let mut brick_of_cell = vec![NO_BRICK; cx * cy * cz];
         let mut cells: Vec<[usize; 3]> = Vec::new();
         for z in 0..cz {
@@ -325,11 +342,12 @@ impl SdfGrid {
         }
         let n1 = refine as usize + 1;
         let per = n1 * n1 * n1;
-        if cells.len().saturating_mul(per).saturating_add(values.len()) > p.max_cells {
+        // Brick nodes are 16-bit: two count as one stored value.
+        if (cells.len().saturating_mul(per) / 2).saturating_add(values.len()) > p.max_cells {
             return None;
         }
         let fine = voxel / refine as f32;
-        let mut bricks = vec![0.0f32; cells.len() * per];
+        let mut bricks = vec![0i16; cells.len() * per];
         bricks
             .par_chunks_mut(per)
             .zip(cells.par_iter())
@@ -343,7 +361,8 @@ impl SdfGrid {
                                 (y * r + j) as f32,
                                 (z * r + l) as f32,
                             );
-                            brick[i + n1 * (j + n1 * l)] = query.signed_distance(origin + g * fine);
+                            brick[i + n1 * (j + n1 * l)] =
+                                encode_brick(query.signed_distance(origin + g * fine));
                         }
                     }
                 }
@@ -392,7 +411,7 @@ impl SdfGrid {
 
     /// Approximate heap size of the grid, bytes.
     pub fn memory_bytes(&self) -> usize {
-        4 * (self.values.len() + self.brick_of_cell.len() + self.bricks.len())
+        4 * (self.values.len() + self.brick_of_cell.len()) + 2 * self.bricks.len()
     }
 
     /// Far corner of the grid box.
@@ -451,7 +470,12 @@ impl SdfGrid {
                 let sub = |t: f32| (t.floor().max(0.0) as usize).min(r - 1);
                 let (i, j, l) = (sub(fu.x), sub(fu.y), sub(fu.z));
                 let ff = fu - Vec3::new(i as f32, j as f32, l as f32);
-                let corners = cell_corners(|a, b, c| brick[a + n1 * (b + n1 * c)], i, j, l);
+                let corners = cell_corners(
+                    |a, b, c| f32::from(brick[a + n1 * (b + n1 * c)]) * BRICK_STEP,
+                    i,
+                    j,
+                    l,
+                );
                 let (v, g) = trilinear(&corners, ff);
                 return (v, g * (r as f32 / self.voxel));
             }

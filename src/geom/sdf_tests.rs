@@ -167,10 +167,11 @@ fn near_surface_error_is_at_most_a_millimetre() {
             pct(&all, 0.99) * 1e3,
             grid.memory_bytes() as f64 / 1e6,
         );
-        // The SPEC's ≤ 1 mm holds for 99 % of the band; the rare larger errors sit where the
-        // exact field itself is discontinuous or kinked (see the module documentation).
-        assert!(pct(&band, 0.99) <= 1.1e-3, "{name}: p99 within the band");
-        assert!(pct(&band, 1.0) <= 6e-3, "{name}: max within the band");
+        // The SPEC's ≤ 1 mm holds for 99 % of the band (measured p99: stool 0.61, table 0.55,
+        // box 0.09 mm); the rare larger errors sit where the exact field itself is
+        // discontinuous or kinked, or its winding-number sign flips near an open edge.
+        assert!(pct(&band, 0.99) <= 1.0e-3, "{name}: p99 within the band");
+        assert!(pct(&band, 1.0) <= 4e-3, "{name}: max within the band");
     }
 }
 

@@ -11,7 +11,8 @@
 //! - Key parts: the mesh file's digest, params, `VERSION`.
 //! - Export: none (the grid is an intermediate).
 //!
-//! Versions: 1 — first version; 2 — the `object` input.
+//! Versions: 1 — first version; 2 — the `object` input; 3 — 16-bit bricks, tighter brick test
+//! (twice the bricks fit the size cap: finer bricks on large objects).
 
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
@@ -39,7 +40,7 @@ fn one() -> f32 {
 
 impl Step for Sdf {
     const NAME: &'static str = "sdf";
-    const VERSION: u32 = 2;
+    const VERSION: u32 = 3;
     type Params = SdfStepParams;
     type Output = SdfGrid;
 
