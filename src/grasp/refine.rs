@@ -25,15 +25,15 @@ use crate::hand::{HandAsset, HandError, POSE_DIM};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RefineParams {
-    /// Gradient steps (default 600; 0 = off).
+    /// Gradient steps (default 1500; 0 = off).
     pub steps: usize,
     /// Initial learning rate (default 0.002, in the units of `h`: rad and m).
     pub lr: f32,
-    /// Weight of the coverage pull (default 10).
+    /// Weight of the coverage pull (default 30).
     pub w_cover: f32,
     /// Distance up to which palm-side vertices are pulled (m, default 0.04).
     pub reach: f32,
-    /// Weight of the vertex-inside term (default 100).
+    /// Weight of the vertex-inside term (default 300).
     pub w_inside: f32,
     /// Depth a vertex may reach without cost (m, default 0.001).
     pub tolerance: f32,
@@ -42,11 +42,11 @@ pub struct RefineParams {
 impl Default for RefineParams {
     fn default() -> Self {
         Self {
-            steps: 600,
+            steps: 1500,
             lr: 0.002,
-            w_cover: 10.0,
+            w_cover: 30.0,
             reach: 0.04,
-            w_inside: 100.0,
+            w_inside: 300.0,
             tolerance: 0.001,
         }
     }
