@@ -250,7 +250,8 @@ fn max_cells_coarsens_the_voxel() {
     };
     let grid = SdfGrid::bake(&test_box(), &params).unwrap();
     assert!(grid.voxel() > params.voxel);
-    assert!(grid.values().len() + grid.brick_count() * 125 <= 20_000);
+    // Brick nodes are 16-bit and count half.
+    assert!(grid.values().len() + grid.brick_count() * 125 / 2 <= 20_000);
     assert!(grid.sample(Vec3::new(0.2, 0.0, 0.0)).abs() < 1e-4);
 }
 

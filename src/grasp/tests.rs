@@ -276,8 +276,20 @@ fn optimisation_lowers_the_energy_and_keeps_the_hand_near_the_cylinder() {
     let sdf = sdf_of(&mesh);
     let s = scene(mesh, Vec3::new(0.04, 0.0, 0.0));
     let ph = phases(FrameRange::new(10, 30));
-    let short = run(&s, &ph, &sdf, &small(1));
-    let long = run(&s, &ph, &sdf, &small(600));
+    // The annealing alone: no settling or refinement of the winner.
+    let bare = |steps| GraspParams {
+        settle: super::settle::SettleParams {
+            enabled: false,
+            ..Default::default()
+        },
+        refine: super::refine::RefineParams {
+            steps: 0,
+            ..Default::default()
+        },
+        ..small(steps)
+    };
+    let short = run(&s, &ph, &sdf, &bare(1));
+    let long = run(&s, &ph, &sdf, &bare(600));
     let (a, b) = (&short.grasps[0], &long.grasps[0]);
     assert!(
         b.energy.total < a.energy.total,
