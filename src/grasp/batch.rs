@@ -18,13 +18,13 @@
 //!
 //! **Result.** Every candidate's final pose is re-evaluated with the object unperturbed (and the
 //! late-stage cylinder) and ranked by its total (ties: the lowest candidate index). The
-//! `polish` best (default 1: SPEC §5's best-of-batch) are each settled onto the surface
-//! ([`super::settle`], unless `settle.enabled = false`), refined with a contact-coverage pull ([`super::refine`], unless
-//! `refine.steps = 0`) and settled again; the one with the lowest refined objective
+//! `polish` best (default 4; 1 is SPEC §5's plain best-of-batch) are each settled onto the
+//! surface ([`super::settle`], unless `settle.enabled = false`), refined with a contact-coverage
+//! pull ([`super::refine`], unless `refine.steps = 0`) and settled again; the one with the lowest refined objective
 //! ([`super::refine::objective`]: the SPEC energy plus the coverage and inside terms) wins
 //! (ties: the better-ranked one), and its energy terms are recorded for that final pose.
-//! On the grasp benchmark `polish = 4` raised the box scenes' coverage (26 → 34 %, 29 → 30 %)
-//! and lowered the table's (23 → 17 %): the refined objective favours staying in the cylinder.
+//! On the grasp benchmark (two seeds) `polish = 4` against 1 kept the mean coverage (≈ 30 %)
+//! and cut the worst scene's mean penetration from 0.57 to 0.13 cm.
 //!
 //! **Determinism.** Candidate `c` of (person, hand, phase) draws from its own ChaCha8 stream
 //! seeded by [`candidate_seed`]; results are collected in candidate order, so the output does
@@ -74,7 +74,7 @@ pub struct BatchConfig {
     pub settle: SettleParams,
     /// Contact refinement of the settled grasp ([`super::refine`]).
     pub refine: RefineParams,
-    /// How many of the lowest-energy candidates are settled and refined (default 1); the
+    /// How many of the lowest-energy candidates are settled and refined (default 4); the
     /// one with the lowest refined objective wins.
     pub polish: usize,
 }
@@ -89,7 +89,7 @@ impl Default for BatchConfig {
             init_at: InitAt::Upper,
             settle: SettleParams::default(),
             refine: RefineParams::default(),
-            polish: 1,
+            polish: 4,
         }
     }
 }

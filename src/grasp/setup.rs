@@ -78,7 +78,7 @@ pub struct GraspParams {
     pub settle: SettleParams,
     /// Contact refinement of the settled grasp (a mochi addition, on by default).
     pub refine: RefineParams,
-    /// Lowest-energy candidates settled and refined before the choice (default 1, 1..=64).
+    /// Lowest-energy candidates settled and refined before the choice (default 4, 1..=64).
     pub polish: usize,
 }
 
@@ -102,7 +102,7 @@ impl Default for GraspParams {
             inside_margin: 0.05,
             settle: SettleParams::default(),
             refine: RefineParams::default(),
-            polish: 1,
+            polish: 4,
         }
     }
 }

@@ -328,3 +328,52 @@ fn an_sdf_of_another_mesh_is_a_clear_error() {
     .to_string();
     assert!(err.contains("does not belong"), "{err}");
 }
+
+#[test]
+fn polishing_more_candidates_never_ends_with_a_worse_refined_objective() {
+    use super::energy::{HandModel, ObjectModel};
+    use super::refine::objective;
+    use super::setup::surface_grid;
+    let mesh = centered_box(HALF);
+    let sdf = sdf_of(&mesh);
+    let s = scene(mesh.clone(), Vec3::new(0.04, 0.0, 0.0));
+    let ph = phases(FrameRange::new(10, 30));
+    // The random init has no cylinder term, so the objective needs no cylinder to recompute.
+    let params = |polish| GraspParams {
+        init: GraspInit::Random,
+        polish,
+        refine: super::refine::RefineParams {
+            steps: 200,
+            ..Default::default()
+        },
+        ..small(80)
+    };
+    let hand = HandModel::new(builtin().hands[1].clone());
+    let samples = surface_grid(&mesh, params(1).samples, 7 ^ 0x5eed_0b1e);
+    let object = ObjectModel {
+        sdf: &sdf,
+        samples: &samples,
+    };
+    let score = |p: &GraspParams| {
+        let g = &run(&s, &ph, &sdf, p).grasps[0];
+        let contacts: Vec<u16> = g
+            .contacts
+            .iter()
+            .map(|v| {
+                hand.asset
+                    .contact_vertices
+                    .iter()
+                    .position(|c| c == v)
+                    .expect("a contact candidate") as u16
+            })
+            .collect();
+        let contacts: [u16; 4] = contacts.try_into().expect("4 contacts");
+        let h: [f32; 51] = g.h.clone().try_into().expect("51 values");
+        objective(
+            &hand, &object, &h, &contacts, None, &p.weights, 0.0, &p.refine,
+        )
+        .unwrap()
+    };
+    let (one, four) = (score(&params(1)), score(&params(4)));
+    assert!(four <= one + 1e-4, "polish 4: {four}, polish 1: {one}");
+}

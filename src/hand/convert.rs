@@ -13,7 +13,7 @@ use glam::DVec3;
 use serde::Deserialize;
 
 use super::asset::HandAsset;
-use super::derive::{Provenance, RawHand, derive_asset};
+use super::derive::{Provenance, RawHand, derive_asset, sparse_weights};
 use super::{HandError, NUM_JOINTS};
 
 /// MakeHuman decimetres → metres.
@@ -340,21 +340,7 @@ pub fn build_asset(dir: &Path) -> Result<HandAsset, HandError> {
         for &(j, w) in &per_vertex[v] {
             acc[j.unwrap_or(0)] += w;
         }
-        let total: f64 = acc.iter().filter(|&&w| w >= 1e-4).sum();
-        let mut list: Vec<(u8, f32)> = Vec::new();
-        for (j, &w) in acc.iter().enumerate() {
-            if w >= 1e-4 {
-                list.push((j as u8, (w / total) as f32));
-            }
-        }
-        let s: f32 = list.iter().map(|p| p.1).sum();
-        for p in &mut list {
-            p.1 /= s;
-        }
-        let dom = list
-            .iter()
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or(0, |p| p.0 as usize);
+        let (list, dom) = sparse_weights(&acc);
         weights.push(list);
         dominant.push(dom);
     }

@@ -59,6 +59,27 @@ pub struct Provenance {
     pub body_wrist_position: [f32; 3],
 }
 
+/// Sparse skin weights of one vertex from its accumulated weight per MANO joint: the joints
+/// with at least 1e-4, normalised to sum to 1; and the dominant joint.
+pub fn sparse_weights(acc: &[f64; NUM_JOINTS]) -> (Vec<(u8, f32)>, usize) {
+    let total: f64 = acc.iter().filter(|&&w| w >= 1e-4).sum();
+    let mut list: Vec<(u8, f32)> = Vec::new();
+    for (j, &w) in acc.iter().enumerate() {
+        if w >= 1e-4 {
+            list.push((j as u8, (w / total) as f32));
+        }
+    }
+    let s: f32 = list.iter().map(|p| p.1).sum();
+    for p in &mut list {
+        p.1 /= s;
+    }
+    let dom = list
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |p| p.0 as usize);
+    (list, dom)
+}
+
 /// The full asset of `raw` (see the module documentation), validated; `path` names the source
 /// in errors.
 pub fn derive_asset(raw: RawHand, meta: Provenance, path: &Path) -> Result<HandAsset, HandError> {

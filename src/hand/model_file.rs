@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
-use super::derive::{Provenance, RawHand, derive_asset};
+use super::derive::{Provenance, RawHand, derive_asset, sparse_weights};
 use super::{HandAsset, HandError, NUM_JOINTS, PARENTS, Side};
 use crate::io::npy::read_npz_f64;
 
@@ -366,17 +366,7 @@ fn build(
                 acc[hand_joint[m].unwrap_or(0)] += w;
             }
         }
-        let total: f64 = acc.iter().filter(|&&w| w >= 1e-4).sum();
-        let list: Vec<(u8, f32)> = acc
-            .iter()
-            .enumerate()
-            .filter(|(_, w)| **w >= 1e-4)
-            .map(|(k, &w)| (k as u8, (w / total) as f32))
-            .collect();
-        let dom = list
-            .iter()
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or(0, |p| p.0 as usize);
+        let (list, dom) = sparse_weights(&acc);
         weights.push(list);
         dominant.push(dom);
     }
