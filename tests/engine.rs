@@ -609,3 +609,35 @@ fn invalid_configs_name_file_and_key() {
         assert!(msg.contains(expected), "{what}: `{msg}` lacks `{expected}`");
     }
 }
+
+#[test]
+fn sweep_variants_with_equal_keys_run_once_and_the_others_hit() {
+    let fx = Fixture::new();
+    // Two files with the same bytes: `read` and `len` of both variants have equal keys;
+    // `noise` reads its node seed, which differs per variant.
+    std::fs::write(fx.path("b.txt"), "hello").unwrap();
+    std::fs::write(fx.path("pipe.toml"), SWEEP).unwrap();
+    fx.edit_pipeline(
+        "values = [1, 2]\n\n[[sweep]]\nname = \"src\"",
+        "values = [1]\n\n[[sweep]]\nname = \"src\"",
+    );
+    let r = fx.run();
+    assert_eq!(
+        r.log.ran(),
+        [
+            "read[src=a]",
+            "len[f=1,src=a]",
+            "noise[f=1,src=a,seed=1]",
+            "noise[f=1,src=a,seed=2]",
+            "noise[f=1,src=b,seed=1]",
+            "noise[f=1,src=b,seed=2]",
+            "sum",
+        ]
+    );
+    assert_eq!(r.log.hits(), ["read[src=b]", "len[f=1,src=b]"]);
+    // Both variants are exported, with the same bytes.
+    assert_eq!(
+        std::fs::read(fx.path("out/len/f=1,src=a/len.txt")).unwrap(),
+        std::fs::read(fx.path("out/len/f=1,src=b/len.txt")).unwrap()
+    );
+}

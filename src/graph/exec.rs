@@ -253,14 +253,38 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
     let mut events: Vec<Option<NodeEvent>> = vec![None; plan.nodes.len()];
 
     for level in levels(plan) {
-        let results: Vec<(usize, NodeResult)> = level
+        // Nodes of a level with the same key (sweep variants whose inputs converge to equal
+        // bytes) run once: the first in plan order runs, the others wait for a second pass
+        // and hit its cache entry.
+        let keys: Vec<Option<Digest>> = level
             .par_iter()
             .map(|&i| {
-                let r = run_node(plan, i, &done, &store, opts, multi.as_ref(), &file_digests);
-                overall.inc(1);
-                (i, r)
+                key_parts(plan, i, &done, opts, &file_digests)
+                    .ok()
+                    .filter(|k| !k.upstream_unknown)
+                    .map(|k| k.parts.digest())
             })
             .collect();
+        let mut seen = std::collections::HashSet::new();
+        let (first, later): (Vec<(usize, bool)>, Vec<(usize, bool)>) = level
+            .iter()
+            .zip(&keys)
+            .map(|(&i, k)| (i, k.is_none_or(|k| seen.insert(k))))
+            .partition(|(_, unique)| *unique);
+        let mut results: Vec<(usize, NodeResult)> = Vec::with_capacity(level.len());
+        for pass in [first, later] {
+            results.extend(
+                pass.par_iter()
+                    .map(|&(i, _)| {
+                        let r =
+                            run_node(plan, i, &done, &store, opts, multi.as_ref(), &file_digests);
+                        overall.inc(1);
+                        (i, r)
+                    })
+                    .collect::<Vec<_>>(),
+            );
+        }
+        results.sort_by_key(|(i, _)| *i);
         let mut first_err = None;
         for (i, r) in results {
             match r {
@@ -351,25 +375,28 @@ fn digest_file(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn run_node(
+/// A node's key parts, its files, and whether an upstream digest is unknown (dry run).
+struct Keyed {
+    parts: KeyParts,
+    files: BTreeMap<String, FileInput>,
+    upstream_unknown: bool,
+}
+
+/// The key parts of node `i` (its upstream nodes done).
+fn key_parts(
     plan: &Plan,
     i: usize,
     done: &[Option<Done>],
-    store: &Store,
     opts: &RunOptions,
-    multi: Option<&MultiProgress>,
     file_digests: &Mutex<HashMap<PathBuf, Digest>>,
-) -> Result<(Done, NodeEvent), EngineError> {
-    let t0 = Instant::now();
+) -> Result<Keyed, EngineError> {
     let node = &plan.nodes[i];
     let step = &node.step;
-    let identity = format!("{}/{}", plan.config.name, node.name);
     let fail = |source: StepError| EngineError::Step {
         node: node.name.clone(),
         source,
         log: Box::default(),
     };
-
     // Files: the connected ones, then those the step discovers from them.
     let mut files: BTreeMap<String, FileInput> = BTreeMap::new();
     for (slot, path) in &node.files {
@@ -411,6 +438,37 @@ fn run_node(
         seed: step.uses_seed().then_some(node.seed),
         backend: step.uses_backend().then(|| opts.backend.clone()),
     };
+    Ok(Keyed {
+        parts,
+        files,
+        upstream_unknown,
+    })
+}
+
+fn run_node(
+    plan: &Plan,
+    i: usize,
+    done: &[Option<Done>],
+    store: &Store,
+    opts: &RunOptions,
+    multi: Option<&MultiProgress>,
+    file_digests: &Mutex<HashMap<PathBuf, Digest>>,
+) -> Result<(Done, NodeEvent), EngineError> {
+    let t0 = Instant::now();
+    let node = &plan.nodes[i];
+    let step = &node.step;
+    let identity = format!("{}/{}", plan.config.name, node.name);
+    let fail = |source: StepError| EngineError::Step {
+        node: node.name.clone(),
+        source,
+        log: Box::default(),
+    };
+
+    let Keyed {
+        parts,
+        files,
+        upstream_unknown,
+    } = key_parts(plan, i, done, opts, file_digests)?;
     let event = |status, reasons, key, output| NodeEvent {
         node: node.name.clone(),
         step: step.name().to_string(),
