@@ -266,16 +266,19 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
             })
             .collect();
         let mut seen = std::collections::HashSet::new();
-        let (first, later): (Vec<(usize, bool)>, Vec<(usize, bool)>) = level
-            .iter()
-            .zip(&keys)
-            .map(|(&i, k)| (i, k.is_none_or(|k| seen.insert(k))))
-            .partition(|(_, unique)| *unique);
+        let (mut first, mut later) = (Vec::new(), Vec::new());
+        for (&i, k) in level.iter().zip(&keys) {
+            if k.is_none_or(|k| seen.insert(k)) {
+                first.push(i);
+            } else {
+                later.push(i);
+            }
+        }
         let mut results: Vec<(usize, NodeResult)> = Vec::with_capacity(level.len());
         for pass in [first, later] {
             results.extend(
                 pass.par_iter()
-                    .map(|&(i, _)| {
+                    .map(|&i| {
                         let r =
                             run_node(plan, i, &done, &store, opts, multi.as_ref(), &file_digests);
                         overall.inc(1);
