@@ -37,7 +37,7 @@ fn every_config_loads_and_validates() {
             "{}",
             f.display()
         );
-        // A fresh clone has no ../shared: the data must be inside the project, and listed.
+        // A fresh clone has only this tree: the data must lie inside the project, and be listed.
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .canonicalize()
             .unwrap();

@@ -6,7 +6,7 @@
 //! # layers = 4, d-model = 256, heads = 4, ff = 1024, max-frames = 120
 //!
 //! [data]
-//! source = "../../shared/data/cmu/cmu_mocap_expmap.tar.gz"  # relative to this file
+//! source = "../assets/prior-data/clips.toml"   # relative to this file (`mochi assets prior-data`)
 //!
 //! [dataset]               # the `dataset` step's parameters (DatasetParams)
 //! window = 120
