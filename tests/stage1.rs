@@ -164,14 +164,15 @@ fn a_user_hand_model_feeds_every_stage1_step_and_an_edit_reruns_only_them() {
         );
     assert_eq!(with_hand.matches("hand = \"hand-model\"").count(), 4);
     let registry = mochi::steps::registry();
-    let run = |text: &str, name: &str| {
+    let try_run = |text: &str, name: &str| {
         let pipe = dir.path().join(format!("{name}.toml"));
         std::fs::write(&pipe, text).unwrap();
         let opts = RunOptions::new(dir.path().join("cache"), dir.path().join(name));
         let cfg = PipelineConfig::load(&pipe).unwrap();
         let plan = graph::plan(cfg, &registry).unwrap();
-        graph::run(&plan, &opts).unwrap()
+        graph::run(&plan, &opts)
     };
+    let run = |text: &str, name: &str| try_run(text, name).unwrap();
     let plain = run(&base, "plain");
     assert!(plain.log.ran().contains(&"grasp"));
     let r = run(&with_hand, "user");
@@ -217,11 +218,6 @@ fn a_user_hand_model_feeds_every_stage1_step_and_an_edit_reruns_only_them() {
         "[steps.hand-model]\ninputs = { model = \"files.model\" }",
         "[steps.hand-model]\ninputs = { model = \"files.model\" }\nparams = { format = \"mano\" }",
     );
-    let pipe = dir.path().join("bad.toml");
-    std::fs::write(&pipe, &bad).unwrap();
-    let cfg = PipelineConfig::load(&pipe).unwrap();
-    let plan = graph::plan(cfg, &registry).unwrap();
-    let opts = RunOptions::new(dir.path().join("cache"), dir.path().join("bad"));
-    let e = format!("{:#}", graph::run(&plan, &opts).unwrap_err());
+    let e = format!("{:#}", try_run(&bad, "bad").unwrap_err());
     assert!(e.contains("hand-model") && e.contains("v_template"), "{e}");
 }

@@ -256,31 +256,33 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
         // Nodes of a level with the same key (sweep variants whose inputs converge to equal
         // bytes) run once: the first in plan order runs, the others wait for a second pass
         // and hit its cache entry.
-        let keys: Vec<Option<Digest>> = level
+        // Each node's key is computed once, here, and handed to `run_node`.
+        let keyed: Vec<(usize, Result<Keyed, EngineError>)> = level
             .par_iter()
-            .map(|&i| {
-                key_parts(plan, i, &done, opts, &file_digests)
-                    .ok()
-                    .filter(|k| !k.upstream_unknown)
-                    .map(|k| k.parts.digest())
-            })
+            .map(|&i| (i, key_parts(plan, i, &done, opts, &file_digests)))
             .collect();
         let mut seen = std::collections::HashSet::new();
         let (mut first, mut later) = (Vec::new(), Vec::new());
-        for (&i, k) in level.iter().zip(&keys) {
-            if k.is_none_or(|k| seen.insert(k)) {
-                first.push(i);
+        for (i, k) in keyed {
+            let key = k
+                .as_ref()
+                .ok()
+                .filter(|k| !k.upstream_unknown)
+                .map(|k| k.parts.digest());
+            if key.is_none_or(|key| seen.insert(key)) {
+                first.push((i, k));
             } else {
-                later.push(i);
+                later.push((i, k));
             }
         }
         let mut results: Vec<(usize, NodeResult)> = Vec::with_capacity(level.len());
         for pass in [first, later] {
             results.extend(
-                pass.par_iter()
-                    .map(|&i| {
-                        let r =
-                            run_node(plan, i, &done, &store, opts, multi.as_ref(), &file_digests);
+                pass.into_par_iter()
+                    .map(|(i, k)| {
+                        let r = k.and_then(|k| {
+                            run_node(plan, i, k, &done, &store, opts, multi.as_ref())
+                        });
                         overall.inc(1);
                         (i, r)
                     })
@@ -451,11 +453,11 @@ fn key_parts(
 fn run_node(
     plan: &Plan,
     i: usize,
+    keyed: Keyed,
     done: &[Option<Done>],
     store: &Store,
     opts: &RunOptions,
     multi: Option<&MultiProgress>,
-    file_digests: &Mutex<HashMap<PathBuf, Digest>>,
 ) -> Result<(Done, NodeEvent), EngineError> {
     let t0 = Instant::now();
     let node = &plan.nodes[i];
@@ -471,7 +473,7 @@ fn run_node(
         parts,
         files,
         upstream_unknown,
-    } = key_parts(plan, i, done, opts, file_digests)?;
+    } = keyed;
     let event = |status, reasons, key, output| NodeEvent {
         node: node.name.clone(),
         step: step.name().to_string(),

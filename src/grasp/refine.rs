@@ -137,6 +137,52 @@ fn extra(
     e
 }
 
+/// `E_ref` at `x` and, when `grad`, its gradient (zeros otherwise). `inner` are the
+/// [`inner_vertices`]; `scratch` and `sparse` are reused buffers.
+#[allow(clippy::too_many_arguments)]
+fn refined_energy(
+    hand: &HandModel,
+    object: &ObjectModel,
+    x: &[f32; POSE_DIM],
+    contacts: &[u16; 4],
+    cylinder: Option<&RegCylinder>,
+    weights: &EnergyWeights,
+    lambda_reg: f32,
+    p: &RefineParams,
+    inner: &[u32],
+    scratch: &mut Scratch,
+    sparse: &mut Vec<(u32, Vec3)>,
+    grad: bool,
+) -> Result<(f32, [f32; POSE_DIM]), HandError> {
+    let asset = &hand.asset;
+    let base = evaluate(
+        hand,
+        object,
+        x,
+        contacts,
+        &Perturb::IDENTITY,
+        cylinder,
+        weights,
+        lambda_reg,
+        scratch,
+        grad,
+    )?;
+    let tape = Tape::new(asset, x)?;
+    sparse.clear();
+    let e = extra(asset, &tape, object, inner, p, sparse);
+    let mut g = base.grad;
+    if grad {
+        let ct = Cotangents {
+            sparse_vertices: sparse,
+            ..Cotangents::default()
+        };
+        for (a, b) in g.iter_mut().zip(&backward_all(asset, &tape, &ct)?) {
+            *a += b;
+        }
+    }
+    Ok((base.terms.total + e, g))
+}
+
 /// `E_ref` at `h` (see the module documentation), without gradients: the score by which
 /// [`super::batch`] chooses among its polished candidates.
 #[allow(clippy::too_many_arguments)]
@@ -150,29 +196,22 @@ pub fn objective(
     lambda_reg: f32,
     p: &RefineParams,
 ) -> Result<f32, HandError> {
-    let asset = &hand.asset;
-    let base = evaluate(
+    let inner = inner_vertices(&hand.asset);
+    let (e, _) = refined_energy(
         hand,
         object,
         h,
         contacts,
-        &Perturb::IDENTITY,
         cylinder,
         weights,
         lambda_reg,
+        p,
+        &inner,
         &mut Scratch::default(),
+        &mut Vec::new(),
         false,
     )?;
-    let tape = Tape::new(asset, h)?;
-    let e = extra(
-        asset,
-        &tape,
-        object,
-        &inner_vertices(asset),
-        p,
-        &mut Vec::new(),
-    );
-    Ok(base.terms.total + e)
+    Ok(e)
 }
 
 /// The refined pose (see the module documentation); `h` itself when `steps = 0`.
@@ -190,36 +229,24 @@ pub fn refine(
     if p.steps == 0 {
         return Ok(*h);
     }
-    let asset = &hand.asset;
-    let inner = inner_vertices(asset);
+    let inner = inner_vertices(&hand.asset);
     let mut scratch = Scratch::default();
     let mut sparse = Vec::new();
-    let mut energy = |x: &[f32; POSE_DIM]| -> Result<(f32, [f32; POSE_DIM]), HandError> {
-        let base = evaluate(
+    let mut energy = |x: &[f32; POSE_DIM]| {
+        refined_energy(
             hand,
             object,
             x,
             contacts,
-            &Perturb::IDENTITY,
             cylinder,
             weights,
             lambda_reg,
+            p,
+            &inner,
             &mut scratch,
+            &mut sparse,
             true,
-        )?;
-        let tape = Tape::new(asset, x)?;
-        sparse.clear();
-        let e = extra(asset, &tape, object, &inner, p, &mut sparse);
-        let ct = Cotangents {
-            sparse_vertices: &sparse,
-            ..Cotangents::default()
-        };
-        let g = backward_all(asset, &tape, &ct)?;
-        let mut grad = base.grad;
-        for (a, b) in grad.iter_mut().zip(&g) {
-            *a += b;
-        }
-        Ok((base.terms.total + e, grad))
+        )
     };
     let (mut x, mut m, mut v) = (*h, [0.0f32; POSE_DIM], [0.0f32; POSE_DIM]);
     let (e0, mut g) = energy(&x)?;

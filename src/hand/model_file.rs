@@ -123,36 +123,30 @@ pub const SMPLX_RIGHT_HAND: [usize; NUM_JOINTS] = [
     21, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53, 54,
 ];
 
-/// One `.npz` array with its expected trailing shape.
-struct Arrays<'a> {
-    path: &'a Path,
-}
-
-impl Arrays<'_> {
-    /// `(rows, data)` of a 2-d array `key` whose second dimension is `cols` (any when `None`).
-    fn matrix(
-        &self,
-        key: &str,
-        cols: Option<usize>,
-    ) -> Result<(usize, usize, Vec<f64>), HandError> {
-        let (shape, data) = read_npz_f64(self.path, key)
-            .map_err(|e| HandError::invalid(self.path, key, e.to_string()))?;
-        match shape.as_slice() {
-            [r, c] if cols.is_none_or(|k| k == *c) => {
-                if data.iter().any(|v| !v.is_finite()) {
-                    return Err(HandError::invalid(self.path, key, "non-finite values"));
-                }
-                Ok((*r, *c, data))
+/// `(rows, cols, data)` of the 2-d array `key` of the `.npz` at `path` whose second dimension
+/// is `cols` (any when `None`); finite values only.
+fn matrix(
+    path: &Path,
+    key: &str,
+    cols: Option<usize>,
+) -> Result<(usize, usize, Vec<f64>), HandError> {
+    let (shape, data) =
+        read_npz_f64(path, key).map_err(|e| HandError::invalid(path, key, e.to_string()))?;
+    match shape.as_slice() {
+        [r, c] if cols.is_none_or(|k| k == *c) => {
+            if data.iter().any(|v| !v.is_finite()) {
+                return Err(HandError::invalid(path, key, "non-finite values"));
             }
-            _ => Err(HandError::invalid(
-                self.path,
-                key,
-                format!(
-                    "shape {shape:?}, expected (n, {})",
-                    cols.map_or("m".to_string(), |c| c.to_string())
-                ),
-            )),
+            Ok((*r, *c, data))
         }
+        _ => Err(HandError::invalid(
+            path,
+            key,
+            format!(
+                "shape {shape:?}, expected (n, {})",
+                cols.map_or("m".to_string(), |c| c.to_string())
+            ),
+        )),
     }
 }
 
@@ -165,11 +159,10 @@ struct Model {
 }
 
 fn read_model(path: &Path) -> Result<Model, HandError> {
-    let a = Arrays { path };
-    let (nv, _, v) = a.matrix("v_template", Some(3))?;
-    let (_, _, f) = a.matrix("f", Some(3))?;
-    let (wv, nj, weights) = a.matrix("weights", None)?;
-    let (jr, jc, reg) = a.matrix("J_regressor", Some(nv))?;
+    let (nv, _, v) = matrix(path, "v_template", Some(3))?;
+    let (_, _, f) = matrix(path, "f", Some(3))?;
+    let (wv, nj, weights) = matrix(path, "weights", None)?;
+    let (jr, jc, reg) = matrix(path, "J_regressor", Some(nv))?;
     if wv != nv {
         return Err(HandError::invalid(
             path,
@@ -233,9 +226,9 @@ pub fn load_mano(path: &Path, side: Side) -> Result<HandAsset, HandError> {
             ),
         ));
     }
-    if let Ok((_, c, kin)) = (Arrays { path }).matrix("kintree_table", Some(NUM_JOINTS)) {
-        let ok = (1..NUM_JOINTS).all(|j| PARENTS[j].is_some_and(|p| kin[j] == p as f64))
-            && kin.len() >= 2 * c;
+    // The tree is optional (not every conversion keeps it); its first row is the parents.
+    if let Ok((_, _, kin)) = matrix(path, "kintree_table", Some(NUM_JOINTS)) {
+        let ok = (1..NUM_JOINTS).all(|j| PARENTS[j].is_some_and(|p| kin[j] == p as f64));
         if !ok {
             return Err(HandError::invalid(
                 path,
