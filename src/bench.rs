@@ -54,7 +54,7 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
     ("key", "computing 10 000 node keys", keys),
     (
         "hand",
-        "hand kinematics forward + backward (exact VJP): full mesh, and 80 contact vertices + 24 keypoints",
+        "hand kinematics forward + backward (exact VJP): full mesh, and 80 contact vertices + 28 keypoints",
         hand,
     ),
     (

@@ -28,8 +28,14 @@ impl Step for Read {
     }
 }
 
-/// Length of a text times a factor.
-struct Len<const V: u32>;
+/// Length of a text times a factor; `E > 0` declares the embedded table `TABLES[E]` (read by
+/// nothing, like a built-in model whose edit must still re-run the step).
+struct Len<const V: u32, const E: usize = 0>;
+const TABLES: [&[u8]; 3] = [
+    b"",
+    b"built-in table, first edition",
+    b"built-in table, second",
+];
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 struct LenParams {
@@ -39,11 +45,18 @@ struct LenParams {
 fn one() -> u64 {
     1
 }
-impl<const V: u32> Step for Len<V> {
+impl<const V: u32, const E: usize> Step for Len<V, E> {
     const NAME: &'static str = "len";
     const VERSION: u32 = V;
     type Params = LenParams;
     type Output = u64;
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        if E == 0 {
+            Vec::new()
+        } else {
+            vec![("table", TABLES[E])]
+        }
+    }
     fn slots() -> Vec<Slot> {
         vec![Slot::value::<String>("text")]
     }
@@ -266,6 +279,38 @@ fn a_version_bump_reruns_that_step_and_its_dependants() {
     assert_eq!(
         r.log.events[2].reasons,
         vec![Change::Version { old: 1, new: 2 }]
+    );
+}
+
+#[test]
+fn editing_embedded_data_reruns_exactly_the_steps_that_declare_it() {
+    let fx = Fixture::new();
+    let first = registry().with::<Len<1, 1>>();
+    let r = fx.run_with(&first, &fx.opts());
+    assert_eq!(r.log.ran(), ALL);
+    let r = fx.run_with(&first, &fx.opts());
+    assert!(r.log.ran().is_empty());
+    // The compiled-in table changes (a new build): only its readers re-run, and say why.
+    let second = registry().with::<Len<1, 2>>();
+    let r = fx.run_with(&second, &fx.opts());
+    assert_eq!(r.log.ran(), ["len-a", "len-b"]);
+    assert_eq!(r.log.hits(), ["read-a", "read-b", "sum"]);
+    assert_eq!(
+        r.log.events[2].reasons,
+        vec![Change::File {
+            label: "embedded:table".into(),
+            what: "content changed"
+        }]
+    );
+    // Dropping the declaration is a change too.
+    let r = fx.run();
+    assert_eq!(r.log.ran(), ["len-a", "len-b"]);
+    assert_eq!(
+        r.log.events[2].reasons,
+        vec![Change::File {
+            label: "embedded:table".into(),
+            what: "no longer read"
+        }]
     );
 }
 
@@ -508,6 +553,38 @@ fn seeds_are_derived_per_node_and_stable() {
     assert_ne!(a, graph::plan::derive_seed(2, "noise", "f=1"));
     assert_ne!(a, graph::plan::derive_seed(1, "noise", "f=2"));
     assert_ne!(a, graph::plan::derive_seed(1, "other", "f=1"));
+}
+
+#[test]
+fn a_swept_file_path_spelled_another_way_keeps_the_seeds() {
+    let fx = Fixture::new();
+    let seeds = |text: &str| -> Vec<(String, u64)> {
+        std::fs::write(fx.path("pipe.toml"), text).unwrap();
+        let cfg = PipelineConfig::load(&fx.path("pipe.toml")).unwrap();
+        let plan = graph::plan(cfg, &registry()).unwrap();
+        plan.nodes
+            .iter()
+            .map(|n| (n.name.clone(), n.seed))
+            .collect()
+    };
+    let relative = seeds(SWEEP);
+    let dir = fx.dir.path().display().to_string();
+    let absolute = SWEEP.replace(
+        r#"values = ["a.txt", "b.txt"]"#,
+        &format!(r#"values = ["{dir}/a.txt", "{dir}/./b.txt"]"#),
+    );
+    assert_ne!(absolute, SWEEP);
+    assert_eq!(seeds(&absolute), relative);
+    // Another file is another seed (of the nodes that see it, here the noise nodes).
+    let other = SWEEP.replace(r#"["a.txt", "b.txt"]"#, r#"["a.txt", "unrelated.txt"]"#);
+    let only = |v: &[(String, u64)]| -> Vec<u64> { v.iter().map(|n| n.1).collect() };
+    let (before, after) = (only(&relative), only(&seeds(&other)));
+    let differ = before.iter().zip(&after).filter(|(a, b)| a != b).count();
+    assert!(
+        differ > 0 && differ < before.len(),
+        "{differ} of {}",
+        before.len()
+    );
 }
 
 /// Invalid pipelines: each error names the file and the key path.

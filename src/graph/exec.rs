@@ -420,6 +420,9 @@ fn key_parts(
         let d = digest_file(file_digests, node, &label, &path)?;
         file_parts.push((label, d));
     }
+    for (label, bytes) in step.embedded() {
+        file_parts.push((format!("embedded:{label}"), Digest::of(bytes)));
+    }
 
     // Upstream digests; in a dry run they may be unknown.
     let mut inputs: Vec<(String, Vec<Digest>)> = Vec::new();

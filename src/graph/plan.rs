@@ -276,7 +276,10 @@ pub fn plan(config: PipelineConfig, registry: &Registry) -> Result<Plan, ConfigE
                 .iter()
                 .zip(assign.keys())
                 .filter(|(_, a)| config.sweeps[**a].target != SweepTarget::Seed)
-                .map(|((k, v), _)| format!("{k}={v}"))
+                .map(|((k, v), a)| match config.sweeps[*a].target {
+                    SweepTarget::File(_) => format!("{k}={}", seed_file_name(v)),
+                    _ => format!("{k}={v}"),
+                })
                 .collect::<Vec<_>>()
                 .join(",");
             let seed = derive_seed(seed_base, id, &seed_key);
@@ -317,7 +320,19 @@ fn join_key(prefix: &str, path: &str) -> String {
     }
 }
 
-/// The seed of a node: blake3 of the base seed, step id and non-seed sweep assignment.
+/// What a swept file contributes to the seed: its file name, so that spelling the path
+/// another way (absolute, through another folder) keeps every seed — and so every key — as it
+/// was. (Two files of one sweep with the same name share their seeds; their keys still differ
+/// by the files' digests.)
+fn seed_file_name(path: &str) -> String {
+    std::path::Path::new(path)
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.to_string())
+}
+
+/// The seed of a node: blake3 of the base seed, step id and non-seed sweep assignment (a swept
+/// file by its file name).
 pub fn derive_seed(base: u64, step_id: &str, assignment: &str) -> u64 {
     let mut e = crate::cache::canon::Encoder::new();
     e.str("mochi-seed").u64(base).str(step_id).str(assignment);

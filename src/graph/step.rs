@@ -227,6 +227,13 @@ pub trait Step: Send + Sync + 'static {
         Ok(Vec::new())
     }
 
+    /// Data compiled into the binary that the step reads (e.g. a built-in model), as
+    /// `(label, bytes)`; their digests enter the key like files, so editing such data re-runs
+    /// exactly the steps that read it. Labels must be distinct from the file slots.
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        Vec::new()
+    }
+
     /// Compute the output.
     fn run(ctx: &Ctx, params: &Self::Params, inputs: &Inputs) -> Result<Self::Output, StepError>;
 
@@ -276,6 +283,8 @@ pub trait DynStep: Send + Sync {
         params: &ParsedParams,
         files: &BTreeMap<String, FileInput>,
     ) -> Result<Vec<(String, PathBuf)>, StepError>;
+    /// [`Step::embedded`].
+    fn embedded(&self) -> Vec<(&'static str, &'static [u8])>;
     /// Run and encode: `(value, bytes)`.
     fn run(
         &self,
@@ -355,6 +364,9 @@ impl<S: Step> DynStep for Typed<S> {
         files: &BTreeMap<String, FileInput>,
     ) -> Result<Vec<(String, PathBuf)>, StepError> {
         S::extra_files(typed_params::<S>(params)?, files)
+    }
+    fn embedded(&self) -> Vec<(&'static str, &'static [u8])> {
+        S::embedded()
     }
     fn run(
         &self,

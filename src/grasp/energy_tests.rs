@@ -213,15 +213,72 @@ fn penetration_matches_brute_force_over_all_samples() {
     assert_eq!(again.0, sum);
 }
 
+/// Depth of `p` in the hand volume of `asset` at rest (brute force over the primitives).
+fn rest_volume_depth(asset: &HandAsset, prims: &[Primitive], p: Vec3) -> f32 {
+    let at = |k: usize| Vec3::from_array(asset.keypoints[k].position);
+    prims
+        .iter()
+        .map(|prim| match *prim {
+            Primitive::Sphere(k) => asset.keypoints[k].radius - p.distance(at(k)),
+            Primitive::Capsule(a, b, r) => {
+                let ab = at(b) - at(a);
+                let t = ((p - at(a)).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                r - p.distance(at(a) + t * ab)
+            }
+        })
+        .fold(f32::NEG_INFINITY, f32::max)
+}
+
 #[test]
-fn the_volume_has_24_spheres_and_4_capsules_per_finger() {
+fn the_volume_covers_the_heel_of_the_palm() {
+    // A stool edge once passed 1.5 cm deep through the wrist end of the hand mesh with no
+    // primitive there (E_pen = 0); the heel keypoints close most of that gap. Of the rest
+    // mesh's points at least 5 mm deep in the heel slab x ∈ [−3.1, −1.3] cm (3 mm grid), the
+    // volume without them held none from x = −2.8 cm on; with them more than half.
+    let asset = HandAsset::builtin(Side::Right).unwrap();
+    let prims = hand_primitives(&asset);
+    let mesh = crate::scene::Mesh {
+        vertices: asset
+            .vertices
+            .iter()
+            .map(|v| Vec3::from_array(*v))
+            .collect(),
+        faces: asset.faces.clone(),
+    };
+    let query = crate::geom::mesh_query::MeshQuery::new(&mesh).unwrap();
+    let (mut deep, mut covered) = (0, 0);
+    for i in 0..=6 {
+        for j in 0..=20 {
+            for k in 0..=30 {
+                let p = Vec3::new(
+                    -0.031 + 0.003 * i as f32,
+                    -0.03 + 0.003 * j as f32,
+                    -0.045 + 0.003 * k as f32,
+                );
+                if query.signed_distance(p) < -0.005 {
+                    deep += 1;
+                    covered += usize::from(rest_volume_depth(&asset, &prims, p) > 0.0);
+                }
+            }
+        }
+    }
+    assert!(deep > 500, "the heel slab has {deep} deep points");
+    let share = covered as f64 / deep as f64;
+    assert!(
+        share >= 0.5,
+        "{covered} of {deep} deep heel points are in the volume"
+    );
+}
+
+#[test]
+fn the_volume_has_28_spheres_and_4_capsules_per_finger() {
     let asset = HandAsset::builtin(Side::Right).unwrap();
     let prims = hand_primitives(&asset);
     let spheres = prims
         .iter()
         .filter(|p| matches!(p, Primitive::Sphere(_)))
         .count();
-    assert_eq!(spheres, 24);
+    assert_eq!(spheres, 28);
     assert_eq!(prims.len() - spheres, 20);
     for p in &prims {
         if let Primitive::Capsule(a, b, r) = *p {

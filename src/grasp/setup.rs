@@ -11,6 +11,14 @@
 //!   along `−∇sdf` at the closest axis sample until that sample is `r/2` from the surface
 //!   (the cylinder then overlaps the object and `E_reg` stays on); recorded as a
 //!   [`NoteKind::CylinderMoved`] note. `mean_wrist` and `drift` keep referring to the input `w̄`.
+//! - **A hand out of reach** (a mochi addition, `hand-reach` 0.035 m, 0 = off): the whole axis
+//!   may pass near the object (a forearm through a stool's seat) while the hand's part of it,
+//!   from `w̄` to `p_lower` (17 samples), stays away: the arm hangs beside or under the object
+//!   and the hand, held in the cylinder, ends up touching it with the heel only or not at all.
+//!   When that part's smallest SDF value exceeds `hand-reach`, every cylinder of the phase is
+//!   translated along `−∇sdf` at its closest sample by that sample's distance, onto the surface
+//!   where it is flat ([`HAND_REACH_TARGET`]); also a [`NoteKind::CylinderMoved`] note. Checked
+//!   after the two fallbacks above (at most one of the three moves a phase).
 //! - **A wrist inside the object** (a mochi addition, `inside-margin` 0.05 m, 0 = off): noisy
 //!   captures (SPEC §9's 15 cm root noise) often put the whole arm into the object, so the
 //!   cylinder bounds the hand to the object's interior and the optimum is a hand squeezed out
@@ -74,6 +82,10 @@ pub struct GraspParams {
     /// Depth of the mean wrist inside the object from which the cylinders are moved out (m,
     /// default 0.05, 0 = off).
     pub inside_margin: f32,
+    /// Distance from the object beyond which the hand's part of the cylinder axis (`w̄` to
+    /// `p_lower`) counts as out of reach and the cylinders are moved onto the surface (m,
+    /// default 0.035, 0 = off).
+    pub hand_reach: f32,
     /// Settling of the chosen grasp onto the surface (a mochi addition, on by default).
     pub settle: SettleParams,
     /// Contact refinement of the settled grasp (a mochi addition, on by default).
@@ -100,6 +112,7 @@ impl Default for GraspParams {
             min_frames: 3,
             reach_margin: 0.02,
             inside_margin: 0.05,
+            hand_reach: 0.035,
             settle: SettleParams::default(),
             refine: RefineParams::default(),
             polish: 4,
@@ -129,6 +142,9 @@ impl GraspParams {
         }
         if !(self.inside_margin.is_finite() && self.inside_margin >= 0.0) {
             return Err(("inside-margin".into(), "must be finite and >= 0".into()));
+        }
+        if !(self.hand_reach.is_finite() && self.hand_reach >= 0.0) {
+            return Err(("hand-reach".into(), "must be finite and >= 0".into()));
         }
         if self.samples == 0 {
             return Err(("samples".into(), "must be >= 1".into()));
@@ -216,32 +232,72 @@ pub fn surface_grid(mesh: &crate::scene::Mesh, n: usize, seed: u64) -> SampleGri
     SampleGrid::new(&pts, 0.02)
 }
 
+/// The sample of `n + 1` evenly spaced points from `a` to `b` with the smallest finite SDF value.
+fn closest_sample(sdf: &SdfGrid, a: Vec3, b: Vec3, n: usize) -> Option<(Vec3, f32)> {
+    (0..=n)
+        .map(|i| a.lerp(b, i as f32 / n as f32))
+        .map(|p| (p, sdf.sample(p)))
+        .filter(|(_, s)| s.is_finite())
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+}
+
+/// Translates `cylinders` along `−∇sdf(at)` by `s − target`, `s = sdf(at)`; `None` where the
+/// gradient vanishes, else the length of the move.
+fn move_towards(
+    cylinders: &mut Cylinders,
+    sdf: &SdfGrid,
+    at: Vec3,
+    s: f32,
+    target: f32,
+) -> Option<f32> {
+    let g = sdf.gradient(at).normalize_or_zero();
+    if g == Vec3::ZERO {
+        return None;
+    }
+    let shift = -g * (s - target);
+    cylinders.translate(shift);
+    Some(shift.length())
+}
+
 /// Moves `cylinders` onto the object when their mean axis misses it (see the module
 /// documentation); returns the reason when it did.
 pub fn reach_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, margin: f32) -> Option<String> {
     let seg = cylinders.mean_segment();
-    let (best, s) = (0..=32)
-        .map(|i| seg.upper.lerp(seg.lower, i as f32 / 32.0))
-        .map(|p| (p, sdf.sample(p)))
-        .filter(|(_, s)| s.is_finite())
-        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (best, s) = closest_sample(sdf, seg.upper, seg.lower, 32)?;
     let r = cylinders.radius;
     if s <= r + margin {
         return None;
     }
-    let g = sdf.gradient(best).normalize_or_zero();
-    if g == Vec3::ZERO {
-        return None;
-    }
-    let shift = -g * (s - 0.5 * r);
-    cylinders.translate(shift);
+    let moved = move_towards(cylinders, sdf, best, s, 0.5 * r)?;
     Some(format!(
-        "cylinder axis is {s:.3} m from the object (> r + margin = {:.3} m); moved by {:.3} m \
+        "cylinder axis is {s:.3} m from the object (> r + margin = {:.3} m); moved by {moved:.3} m \
          towards the surface",
         r + margin,
-        shift.length()
     ))
 }
+
+/// Moves `cylinders` until the hand's part of their mean axis touches the object when that
+/// part stays farther than `reach` from it (see the module documentation); returns the reason
+/// when it did. `reach = 0` turns it off.
+pub fn hand_reach_fallback(cylinders: &mut Cylinders, sdf: &SdfGrid, reach: f32) -> Option<String> {
+    if reach <= 0.0 {
+        return None;
+    }
+    let seg = cylinders.mean_segment();
+    let (best, s) = closest_sample(sdf, cylinders.mean_wrist, seg.lower, 16)?;
+    if s <= reach {
+        return None;
+    }
+    let moved = move_towards(cylinders, sdf, best, s, HAND_REACH_TARGET)?;
+    Some(format!(
+        "the hand's part of the cylinder axis is {s:.3} m from the object (> hand-reach = \
+         {reach:.3} m); moved by {moved:.3} m towards the surface"
+    ))
+}
+
+/// Where [`hand_reach_fallback`] puts the closest point of the hand's axis part: on the
+/// surface (m), so that the palm, a centimetre or two off the axis, can lie on it.
+pub const HAND_REACH_TARGET: f32 = 0.0;
 
 /// How far outside the surface [`inside_fallback`] puts the mean wrist (m).
 pub const INSIDE_TARGET: f32 = 0.005;
@@ -384,7 +440,8 @@ pub fn grasp_scene(
     for ((k, arm), input) in arms.iter_mut().zip(inputs) {
         let (pi, hand) = (arm.person, arm.hand);
         let moved = inside_fallback(&mut arm.cylinders, sdf, params.inside_margin)
-            .or_else(|| reach_fallback(&mut arm.cylinders, sdf, params.reach_margin));
+            .or_else(|| reach_fallback(&mut arm.cylinders, sdf, params.reach_margin))
+            .or_else(|| hand_reach_fallback(&mut arm.cylinders, sdf, params.hand_reach));
         if let Some(msg) = moved {
             tracing::warn!(person = pi, ?hand, phase = *k, "grasp fallback: {msg}");
             notes.push(GraspNote {

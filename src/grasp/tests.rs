@@ -3,7 +3,9 @@
 
 use glam::{Quat, Vec3};
 
-use super::setup::{GraspParams, INSIDE_TARGET, grasp_scene, inside_fallback, reach_fallback};
+use super::setup::{
+    GraspParams, INSIDE_TARGET, grasp_scene, hand_reach_fallback, inside_fallback, reach_fallback,
+};
 use super::{GraspInit, Grasps, NoteKind};
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::geom::shapes::centered_box;
@@ -164,6 +166,46 @@ fn reach_fallback_puts_the_axis_within_half_a_radius_of_the_surface() {
     let copy = near.clone();
     assert!(reach_fallback(&mut near, &sdf, 0.02).is_none());
     assert_eq!(near, copy);
+}
+
+#[test]
+fn hand_reach_fallback_brings_a_hand_pointing_away_onto_the_surface() {
+    let mesh = centered_box(HALF);
+    let sdf = sdf_of(&mesh);
+    // Wrist 6 cm off the +x face, the forearm back through the box (the elbow 25 cm along −x):
+    // the full axis crosses the object, so `reach_fallback` keeps it, but the hand's part
+    // points away from the face.
+    let wrist = Vec3::new(HALF.x + 0.06, 0.0, 0.0);
+    let mut c: Cylinders = super::bench::forearm_cylinders(wrist, Vec3::new(-0.25, 0.0, 0.0), 4);
+    assert!(reach_fallback(&mut c.clone(), &sdf, 0.02).is_none());
+    let before = c.mean_segment();
+    let msg = hand_reach_fallback(&mut c, &sdf, 0.035).expect("moved");
+    assert!(msg.contains("hand-reach"), "{msg}");
+    // The closest point of the hand's part (the wrist) now lies on the face, moved along −x.
+    assert!(
+        sdf.sample(c.mean_wrist).abs() < 0.003,
+        "{}",
+        sdf.sample(c.mean_wrist)
+    );
+    assert!((c.mean_wrist - wrist).normalize().dot(Vec3::NEG_X) > 0.99);
+    let seg = c.mean_segment();
+    let d0 = (before.upper - before.lower).normalize();
+    assert!(d0.dot((seg.upper - seg.lower).normalize()) > 0.9999);
+    // Within reach (3 cm off), the hand pointing at the box, or switched off: left alone.
+    for (x, elbow, reach) in [
+        (0.03, -0.25, 0.035),
+        (0.06, 0.25, 0.035),
+        (0.06, -0.25, 0.0),
+    ] {
+        let w = Vec3::new(HALF.x + x, 0.0, 0.0);
+        let mut k = super::bench::forearm_cylinders(w, Vec3::X * elbow, 4);
+        let copy = k.clone();
+        assert!(
+            hand_reach_fallback(&mut k, &sdf, reach).is_none(),
+            "{x} {elbow} {reach}"
+        );
+        assert_eq!(k, copy);
+    }
 }
 
 #[test]

@@ -1,12 +1,12 @@
 //! The hand volume used by `E_pen` and the spatial index of the object surface samples.
 //!
-//! **Hand volume.** The hand is approximated by the union of the asset's 24 keypoint spheres
+//! **Hand volume.** The hand is approximated by the union of the asset's 28 keypoint spheres
 //! ([`crate::hand::Keypoint`], radius = distance to the nearest rest-mesh vertex, so the spheres
 //! are inscribed) and capsules along each finger: for finger `f ∈ 1..=5` the chain is the palm
 //! keypoint nearest (at rest) to the finger's first keypoint, then the finger's keypoints in
 //! asset order, and consecutive chain points are joined by a capsule whose radius is the
 //! *smaller* of its two end radii (so a capsule never bulges beyond the spheres at its ends).
-//! That is 24 spheres + 20 capsules. The depth of a point `p` is the largest `r − dist(p, prim)`
+//! That is 28 spheres + 20 capsules (the built-in hand). The depth of a point `p` is the largest `r − dist(p, prim)`
 //! over the primitives (a point counts once however many primitives contain it).
 //!
 //! **Culling.** The object's surface samples are bucketed once in a uniform grid (cell ≥ 2 cm);
@@ -171,8 +171,9 @@ pub struct PenScratch {
 }
 
 /// `Σ_p max(0, depth(p))` over the samples of `grid` inside the hand volume given by the posed
-/// keypoint centres `centers` (24, same frame as the samples) and radii `radii`, and its gradient
-/// added into `d_centers` (scaled by `scale`). Returns the sum and the largest depth.
+/// keypoint centres `centers` (one per keypoint, same frame as the samples) and radii `radii`,
+/// and its gradient added into `d_centers` (scaled by `scale`). Returns the sum and the largest
+/// depth.
 pub fn penetration(
     grid: &SampleGrid,
     prims: &[Primitive],

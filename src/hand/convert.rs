@@ -606,7 +606,7 @@ mod tests {
                 .iter()
                 .all(|&v| a.vertices[v as usize][1] < 0.0)
         );
-        assert_eq!(a.keypoints.len(), 24);
+        assert_eq!(a.keypoints.len(), 28);
     }
 
     #[test]

@@ -4,6 +4,12 @@
 //! anatomical axes, the Gaussian pose prior, ~100 palm-side vertices, ~80 contact candidates
 //! (finger pads and palm), self-penetration keypoints and their pairs.
 //!
+//! Keypoints (28): four palm spheres at 55 % of the way from the wrist to the index, middle,
+//! pinky and ring MCPs; four per finger (the middles of the two proximal bones, 35 % and 80 % of
+//! the distal bone); and four heel spheres, the palm row moved to [`HEEL_FRACTION`] of its
+//! distance from the wrist along the fingers. Each radius is the distance to the nearest rest
+//! vertex (the spheres are inscribed).
+//!
 //! Flexion axes come from the source's rotation planes where it has them (MakeHuman); without
 //! one, a joint flexes about `bone × target`, so that its pad turns towards the palm (`−y`) or,
 //! for the thumb, towards the palm centre.
@@ -27,6 +33,10 @@ const LIMITS: [([f32; 3], [f32; 3]); 6] = [
 ];
 
 /// Relaxed, slightly flexed prior mean (flexion only) per segment, same rows as [`LIMITS`].
+/// Where the heel keypoints sit, as a fraction of the palm row's distance from the wrist along
+/// the fingers (the wrist end of the mesh is at 0).
+pub const HEEL_FRACTION: f64 = 0.45;
+
 const PRIOR_FLEX: [f32; 6] = [0.30, 0.35, 0.20, 0.15, 0.20, 0.15];
 
 /// A skinned right-hand mesh in the wrist-local frame (metres, fingers along −x, palm −y).
@@ -226,6 +236,12 @@ pub fn derive_asset(raw: RawHand, meta: Provenance, path: &Path) -> Result<HandA
         kp.push((joints[j2].lerp(joints[j3], 0.5), j2, fi + 1));
         kp.push((joints[j3].lerp(tip, 0.35), j3, fi + 1));
         kp.push((joints[j3].lerp(tip, 0.8), j3, fi + 1));
+    }
+    // The heel of the palm, between the wrist and the palm row: without it an object edge can
+    // pass through the hand's wrist end unseen by `E_pen`'s hand volume.
+    for f in [1usize, 4, 7, 10] {
+        let p = joints[f] * 0.55;
+        kp.push((DVec3::new(p.x * HEEL_FRACTION, p.y, p.z), 0, 0));
     }
     let keypoints: Vec<Keypoint> = kp
         .iter()

@@ -8,7 +8,7 @@
 //! overhead dominates: burn autodiff (flex) measured ≈ 2.5 µs per op (a 4-op graph + backward on
 //! a 1×3 tensor: ≈ 10 µs, release), and one candidate's kinematics is ≥ 50 ops even when
 //! batched over joints. The closed-form VJP here costs ≈ 2.4 µs per candidate-step for the 80
-//! contact vertices, 24 keypoints and 16 joints and ≈ 22 µs for the full mesh (release; 3.2 and
+//! contact vertices, 28 keypoints and 16 joints and ≈ 22 µs for the full mesh (release; 3.2 and
 //! 31 µs in the opt-level-1 test profile), see [`bench_vjp`] / [`bench_vjp_sparse`] and the
 //! ignored test `bench_report`. The sparse path is allocation-free and trivially parallel over
 //! candidates.

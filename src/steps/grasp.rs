@@ -10,12 +10,13 @@
 //! - Params: [`GraspParams`] (`steps` 6000, `frames` 32, `perturbations` 8, `orientation-deg`
 //!   15, `weights`, `lambda-reg` 100, `init` = `cylinder` | `random`, `init-at` = `upper` |
 //!   `wrist`, `cylinder`, `perturbation`, `anneal`, `samples` 2000, `min-frames` 3,
-//!   `reach-margin` 0.02, `inside-margin` 0.05, `settle`, `refine`, `polish` 4). Cylinders are pushed apart (`repel`) for ≥ 3 persons.
-//! - Key parts: upstream digests, params, derived seed (every candidate's RNG stream derives
-//!   from it and (person, hand, phase, candidate)), `VERSION`.
+//!   `reach-margin` 0.02, `inside-margin` 0.05, `hand-reach` 0.035, `settle`, `refine`,
+//!   `polish` 4). Cylinders are pushed apart (`repel`) for ≥ 3 persons.
+//! - Key parts: upstream digests, the built-in hand (embedded), params, derived seed (every
+//!   candidate's RNG stream derives from it and (person, hand, phase, candidate)), `VERSION`.
 //! - Export: `grasps.json` (pretty JSON of the output).
 //!
-//! Versions: 1 — first version; 2 — the chosen grasp is settled onto the surface (`settle`); 3 — settling pushes a hand out of the object first; 4 — contact refinement (`refine`) between two settlings; 5 — the `polish` lowest-energy candidates (default 4) are settled and refined, the lowest refined objective wins; a mean wrist deeper than `inside-margin` (0.05 m) in the object moves the cylinders out.
+//! Versions: 1 — first version; 2 — the chosen grasp is settled onto the surface (`settle`); 3 — settling pushes a hand out of the object first; 4 — contact refinement (`refine`) between two settlings; 5 — the `polish` lowest-energy candidates (default 4) are settled and refined, the lowest refined objective wins; a mean wrist deeper than `inside-margin` (0.05 m) in the object moves the cylinders out; 6 — a hand's axis part farther than `hand-reach` (0.035 m) from the object moves the cylinders onto it; heel keypoints in the hand volume.
 
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
@@ -31,10 +32,14 @@ pub struct Grasp;
 
 impl Step for Grasp {
     const NAME: &'static str = "grasp";
-    const VERSION: u32 = 5;
+    const VERSION: u32 = 6;
     const USES_SEED: bool = true;
     type Params = GraspParams;
     type Output = Grasps;
+
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        super::hand_model::builtin_hand_data()
+    }
 
     fn slots() -> Vec<Slot> {
         vec![

@@ -9,7 +9,7 @@
 //!   of the hand inside the cylinder (%), wrist drift from the mean input wrist (cm), and the
 //!   number of grasps (see [`crate::metrics::hand`]).
 //! - Params: `samples` — object surface samples of the penetration metric (2000).
-//! - Key parts: upstream digests, params, `VERSION`.
+//! - Key parts: upstream digests, the built-in hand (embedded), params, `VERSION`.
 //! - Export: `hand_metrics.md|csv|json`.
 //!
 //! Versions: 1 — first version.
@@ -62,6 +62,10 @@ impl Step for HandMetrics {
     const VERSION: u32 = 1;
     type Params = HandMetricsParams;
     type Output = Table;
+
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        super::hand_model::builtin_hand_data()
+    }
 
     fn slots() -> Vec<Slot> {
         vec![

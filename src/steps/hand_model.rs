@@ -7,11 +7,11 @@
 //!   of `grasp`, `hands` and `hand-metrics` (connect the same node to all three).
 //! - Params: [`HandModelParams`]: `format` = `mochi` | `mano` | `smplx` (default `mochi`),
 //!   `side` = `right` | `left` — the hand a MANO file models (default `right`).
-//! - Key parts: the model file's digest, params, `VERSION`.
+//! - Key parts: the model file's digest, the built-in hand (embedded), params, `VERSION`.
 //! - Export: `right_hand.json` (the derived right-hand asset, for inspection; it derives from
 //!   the user's model file, so its licence applies).
 //!
-//! Versions: 1 — first version.
+//! Versions: 1 — first version; 2 — four heel keypoints in the derived asset.
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -49,6 +49,15 @@ impl Default for HandModelParams {
     }
 }
 
+/// The built-in hand as embedded data of a step that may use it ([`Step::embedded`]): editing
+/// the committed asset re-runs the steps that read it.
+pub fn builtin_hand_data() -> Vec<(&'static str, &'static [u8])> {
+    vec![(
+        "hand/right_hand.json",
+        crate::hand::asset::BUILTIN_RIGHT_JSON.as_bytes(),
+    )]
+}
+
 /// The hands connected to a step's optional `hand` input, or the built-in ones.
 pub fn hands_or_builtin<'a>(inputs: &'a Inputs) -> Result<Cow<'a, HandModels>, StepError> {
     match inputs.optional::<HandModels>("hand")? {
@@ -61,9 +70,13 @@ pub fn hands_or_builtin<'a>(inputs: &'a Inputs) -> Result<Cow<'a, HandModels>, S
 
 impl Step for HandModelStep {
     const NAME: &'static str = "hand-model";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     type Params = HandModelParams;
     type Output = HandModels;
+
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        builtin_hand_data()
+    }
 
     fn slots() -> Vec<Slot> {
         vec![Slot::file("model").optional()]

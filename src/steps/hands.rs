@@ -9,7 +9,7 @@
 //!   joints, closing weights, states, push-out flags).
 //! - Params: [`TransitionParams`] (`max-distance` 0.15 m, `rest` = `prior-mean` | `flat`,
 //!   `clearance` 1 mm, `open-steps` 10, `rotation-lead` 0.7).
-//! - Key parts: upstream digests, params, `VERSION`.
+//! - Key parts: upstream digests, the built-in hand (embedded), params, `VERSION`.
 //! - Export: `hands.json` (per person and frame the state and closing weight of each hand) and
 //!   `joints52.npy` per person (`T × 52 × 3`, f32).
 //!
@@ -32,6 +32,10 @@ impl Step for Hands {
     const VERSION: u32 = 1;
     type Params = TransitionParams;
     type Output = SceneHands;
+
+    fn embedded() -> Vec<(&'static str, &'static [u8])> {
+        super::hand_model::builtin_hand_data()
+    }
 
     fn slots() -> Vec<Slot> {
         vec![
