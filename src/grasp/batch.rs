@@ -19,10 +19,11 @@
 //! **Result.** Every candidate's final pose is re-evaluated with the object unperturbed (and the
 //! late-stage cylinder) and ranked by its total (ties: the lowest candidate index). The
 //! `polish` best (default 4; 1 is SPEC §5's plain best-of-batch) are each settled onto the
-//! surface ([`super::settle`], unless `settle.enabled = false`), refined with a contact-coverage
-//! pull ([`super::refine`], unless `refine.steps = 0`) and settled again; the one with the lowest refined objective
-//! ([`super::refine::objective`]: the SPEC energy plus the coverage and inside terms) wins
-//! (ties: the better-ranked one), and its energy terms are recorded for that final pose.
+//! surface ([`super::settle`], unless `settle.enabled = false`), refined with a
+//! contact-coverage pull ([`super::refine`], unless `refine.steps = 0`) and settled again; the
+//! one with the lowest refined objective ([`super::refine::Refinement::objective`]: the SPEC
+//! energy plus the coverage and inside terms) wins (ties: the better-ranked one), and its
+//! energy terms are recorded for that final pose.
 //! On the grasp benchmark (two seeds) `polish = 4` against 1 kept the mean coverage (≈ 30 %)
 //! and cut the worst scene's mean penetration from 0.57 to 0.13 cm.
 //!
@@ -39,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use super::energy::{Perturb, RegCylinder, Scratch, evaluate};
 use super::optimize::{CandidateCylinder, Problem, optimise, random_rotation_within, random_unit};
-use super::refine::{RefineParams, objective, refine};
+use super::refine::{RefineParams, Refinement};
 use super::settle::{SettleParams, settle};
 use super::types::{GraspInit, PhaseGrasp};
 use crate::hand::{HandError, POSE_DIM, Side, forward};
@@ -322,27 +323,18 @@ pub fn optimise_phase(
         };
         let cyl = use_cyl.then_some(&reg);
         let h = settle(asset, h, sdf, &config.settle)?;
-        let h = refine(
-            problem.hand,
-            &problem.object,
-            &h,
+        let refinement = Refinement {
+            hand: problem.hand,
+            object: &problem.object,
             contacts,
-            cyl,
-            problem.weights,
-            lambda,
-            &config.refine,
-        )?;
+            cylinder: cyl,
+            weights: problem.weights,
+            lambda_reg: lambda,
+            params: &config.refine,
+        };
+        let h = refinement.refine(&h)?;
         let h = settle(asset, &h, sdf, &config.settle)?;
-        let score = objective(
-            problem.hand,
-            &problem.object,
-            &h,
-            contacts,
-            cyl,
-            problem.weights,
-            lambda,
-            &config.refine,
-        )?;
+        let score = refinement.objective(&h)?;
         let polished = Candidate {
             score,
             h,

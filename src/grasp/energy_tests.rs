@@ -179,18 +179,7 @@ fn penetration_matches_brute_force_over_all_samples() {
     let mut want = 0.0f32;
     let mut want_max = 0.0f32;
     for p in f.samples.points() {
-        let mut best = 0.0f32;
-        for prim in &f.hand.prims {
-            let d = match *prim {
-                Primitive::Sphere(k) => f.hand.radii[k] - p.distance(centers[k]),
-                Primitive::Capsule(a, b, r) => {
-                    let ab = centers[b] - centers[a];
-                    let t = ((*p - centers[a]).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-                    r - p.distance(centers[a] + t * ab)
-                }
-            };
-            best = best.max(d);
-        }
+        let best = volume_depth(&f.hand.prims, &centers, &f.hand.radii, *p).max(0.0);
         want += best;
         want_max = want_max.max(best);
     }
@@ -213,17 +202,17 @@ fn penetration_matches_brute_force_over_all_samples() {
     assert_eq!(again.0, sum);
 }
 
-/// Depth of `p` in the hand volume of `asset` at rest (brute force over the primitives).
-fn rest_volume_depth(asset: &HandAsset, prims: &[Primitive], p: Vec3) -> f32 {
-    let at = |k: usize| Vec3::from_array(asset.keypoints[k].position);
+/// Largest `r − dist(p, primitive)` over `prims` with keypoint `centers` and `radii` (brute
+/// force; negative outside the volume).
+fn volume_depth(prims: &[Primitive], centers: &[Vec3], radii: &[f32], p: Vec3) -> f32 {
     prims
         .iter()
         .map(|prim| match *prim {
-            Primitive::Sphere(k) => asset.keypoints[k].radius - p.distance(at(k)),
+            Primitive::Sphere(k) => radii[k] - p.distance(centers[k]),
             Primitive::Capsule(a, b, r) => {
-                let ab = at(b) - at(a);
-                let t = ((p - at(a)).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-                r - p.distance(at(a) + t * ab)
+                let ab = centers[b] - centers[a];
+                let t = ((p - centers[a]).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                r - p.distance(centers[a] + t * ab)
             }
         })
         .fold(f32::NEG_INFINITY, f32::max)
@@ -237,6 +226,12 @@ fn the_volume_covers_the_heel_of_the_palm() {
     // volume without them held none from x = −2.8 cm on; with them more than half.
     let asset = HandAsset::builtin(Side::Right).unwrap();
     let prims = hand_primitives(&asset);
+    let centers: Vec<Vec3> = asset
+        .keypoints
+        .iter()
+        .map(|k| Vec3::from_array(k.position))
+        .collect();
+    let radii: Vec<f32> = asset.keypoints.iter().map(|k| k.radius).collect();
     let mesh = crate::scene::Mesh {
         vertices: asset
             .vertices
@@ -257,7 +252,7 @@ fn the_volume_covers_the_heel_of_the_palm() {
                 );
                 if query.signed_distance(p) < -0.005 {
                     deep += 1;
-                    covered += usize::from(rest_volume_depth(&asset, &prims, p) > 0.0);
+                    covered += usize::from(volume_depth(&prims, &centers, &radii, p) > 0.0);
                 }
             }
         }

@@ -21,7 +21,7 @@ use super::energy::{
 use crate::hand::grad::{Cotangents, Tape, backward_all};
 use crate::hand::{HandAsset, HandError, POSE_DIM};
 
-/// Parameters of [`refine`].
+/// Parameters of [`Refinement::refine`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RefineParams {
@@ -137,141 +137,109 @@ fn extra(
     e
 }
 
-/// `E_ref` at `x` and, when `grad`, its gradient (zeros otherwise). `inner` are the
-/// [`inner_vertices`]; `scratch` and `sparse` are reused buffers.
-#[allow(clippy::too_many_arguments)]
-fn refined_energy(
-    hand: &HandModel,
-    object: &ObjectModel,
-    x: &[f32; POSE_DIM],
-    contacts: &[u16; 4],
-    cylinder: Option<&RegCylinder>,
-    weights: &EnergyWeights,
-    lambda_reg: f32,
-    p: &RefineParams,
-    inner: &[u32],
-    scratch: &mut Scratch,
-    sparse: &mut Vec<(u32, Vec3)>,
-    grad: bool,
-) -> Result<(f32, [f32; POSE_DIM]), HandError> {
-    let asset = &hand.asset;
-    let base = evaluate(
-        hand,
-        object,
-        x,
-        contacts,
-        &Perturb::IDENTITY,
-        cylinder,
-        weights,
-        lambda_reg,
-        scratch,
-        grad,
-    )?;
-    let tape = Tape::new(asset, x)?;
-    sparse.clear();
-    let e = extra(asset, &tape, object, inner, p, sparse);
-    let mut g = base.grad;
-    if grad {
-        let ct = Cotangents {
-            sparse_vertices: sparse,
-            ..Cotangents::default()
-        };
-        for (a, b) in g.iter_mut().zip(&backward_all(asset, &tape, &ct)?) {
-            *a += b;
-        }
-    }
-    Ok((base.terms.total + e, g))
+/// One grasp's refinement: everything `E_ref` depends on but the pose.
+#[derive(Clone, Copy)]
+pub struct Refinement<'a> {
+    /// The hand.
+    pub hand: &'a HandModel,
+    /// The object, unperturbed.
+    pub object: &'a ObjectModel<'a>,
+    /// The contact indices (into the asset's contact candidates), fixed.
+    pub contacts: &'a [u16; 4],
+    /// The late-stage cylinder of `E_reg`, if any.
+    pub cylinder: Option<&'a RegCylinder>,
+    /// The SPEC energy weights.
+    pub weights: &'a EnergyWeights,
+    /// `λ_reg`.
+    pub lambda_reg: f32,
+    /// The refinement parameters.
+    pub params: &'a RefineParams,
 }
 
-/// `E_ref` at `h` (see the module documentation), without gradients: the score by which
-/// [`super::batch`] chooses among its polished candidates.
-#[allow(clippy::too_many_arguments)]
-pub fn objective(
-    hand: &HandModel,
-    object: &ObjectModel,
-    h: &[f32; POSE_DIM],
-    contacts: &[u16; 4],
-    cylinder: Option<&RegCylinder>,
-    weights: &EnergyWeights,
-    lambda_reg: f32,
-    p: &RefineParams,
-) -> Result<f32, HandError> {
-    let inner = inner_vertices(&hand.asset);
-    let (e, _) = refined_energy(
-        hand,
-        object,
-        h,
-        contacts,
-        cylinder,
-        weights,
-        lambda_reg,
-        p,
-        &inner,
-        &mut Scratch::default(),
-        &mut Vec::new(),
-        false,
-    )?;
-    Ok(e)
-}
-
-/// The refined pose (see the module documentation); `h` itself when `steps = 0`.
-#[allow(clippy::too_many_arguments)]
-pub fn refine(
-    hand: &HandModel,
-    object: &ObjectModel,
-    h: &[f32; POSE_DIM],
-    contacts: &[u16; 4],
-    cylinder: Option<&RegCylinder>,
-    weights: &EnergyWeights,
-    lambda_reg: f32,
-    p: &RefineParams,
-) -> Result<[f32; POSE_DIM], HandError> {
-    if p.steps == 0 {
-        return Ok(*h);
-    }
-    let inner = inner_vertices(&hand.asset);
-    let mut scratch = Scratch::default();
-    let mut sparse = Vec::new();
-    let mut energy = |x: &[f32; POSE_DIM]| {
-        refined_energy(
-            hand,
-            object,
+impl Refinement<'_> {
+    /// `E_ref` at `x` and, when `grad`, its gradient (zeros otherwise). `inner` are the
+    /// [`inner_vertices`]; `scratch` and `sparse` are reused buffers.
+    fn energy(
+        &self,
+        x: &[f32; POSE_DIM],
+        inner: &[u32],
+        scratch: &mut Scratch,
+        sparse: &mut Vec<(u32, Vec3)>,
+        grad: bool,
+    ) -> Result<(f32, [f32; POSE_DIM]), HandError> {
+        let asset = &self.hand.asset;
+        let base = evaluate(
+            self.hand,
+            self.object,
             x,
-            contacts,
-            cylinder,
-            weights,
-            lambda_reg,
-            p,
-            &inner,
-            &mut scratch,
-            &mut sparse,
-            true,
-        )
-    };
-    let (mut x, mut m, mut v) = (*h, [0.0f32; POSE_DIM], [0.0f32; POSE_DIM]);
-    let (e0, mut g) = energy(&x)?;
-    let (mut best, mut best_e) = (x, e0);
-    let (b1, b2) = (0.9f32, 0.999f32);
-    for k in 0..p.steps {
-        let lr = p.lr * (1.0 - k as f32 / p.steps as f32);
-        let (c1, c2) = (1.0 - b1.powi(k as i32 + 1), 1.0 - b2.powi(k as i32 + 1));
-        for i in 0..POSE_DIM {
-            m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-            v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-            x[i] -= lr * (m[i] / c1) / ((v[i] / c2).sqrt() + 1e-8);
+            self.contacts,
+            &Perturb::IDENTITY,
+            self.cylinder,
+            self.weights,
+            self.lambda_reg,
+            scratch,
+            grad,
+        )?;
+        let tape = Tape::new(asset, x)?;
+        sparse.clear();
+        let e = extra(asset, &tape, self.object, inner, self.params, sparse);
+        let mut g = base.grad;
+        if grad {
+            let ct = Cotangents {
+                sparse_vertices: sparse,
+                ..Cotangents::default()
+            };
+            for (a, b) in g.iter_mut().zip(&backward_all(asset, &tape, &ct)?) {
+                *a += b;
+            }
         }
-        let (e, gn) = energy(&x)?;
-        if !e.is_finite() {
-            break;
-        }
-        if e < best_e {
-            best = x;
-            best_e = e;
-        }
-        g = gn;
+        Ok((base.terms.total + e, g))
     }
-    tracing::debug!(before = e0, after = best_e, "refine");
-    Ok(best)
+
+    /// `E_ref` at `h` (see the module documentation), without gradients: the score by which
+    /// [`super::batch`] chooses among its polished candidates.
+    pub fn objective(&self, h: &[f32; POSE_DIM]) -> Result<f32, HandError> {
+        let inner = inner_vertices(&self.hand.asset);
+        let (e, _) = self.energy(h, &inner, &mut Scratch::default(), &mut Vec::new(), false)?;
+        Ok(e)
+    }
+
+    /// The refined pose (see the module documentation); `h` itself when `steps = 0`.
+    pub fn refine(&self, h: &[f32; POSE_DIM]) -> Result<[f32; POSE_DIM], HandError> {
+        let p = self.params;
+        if p.steps == 0 {
+            return Ok(*h);
+        }
+        let inner = inner_vertices(&self.hand.asset);
+        let mut scratch = Scratch::default();
+        let mut sparse = Vec::new();
+        let mut energy =
+            |x: &[f32; POSE_DIM]| self.energy(x, &inner, &mut scratch, &mut sparse, true);
+        let (mut x, mut m, mut v) = (*h, [0.0f32; POSE_DIM], [0.0f32; POSE_DIM]);
+        let (e0, mut g) = energy(&x)?;
+        let (mut best, mut best_e) = (x, e0);
+        let (b1, b2) = (0.9f32, 0.999f32);
+        for k in 0..p.steps {
+            let lr = p.lr * (1.0 - k as f32 / p.steps as f32);
+            let (c1, c2) = (1.0 - b1.powi(k as i32 + 1), 1.0 - b2.powi(k as i32 + 1));
+            for i in 0..POSE_DIM {
+                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                x[i] -= lr * (m[i] / c1) / ((v[i] / c2).sqrt() + 1e-8);
+            }
+            let (e, gn) = energy(&x)?;
+            if !e.is_finite() {
+                break;
+            }
+            if e < best_e {
+                best = x;
+                best_e = e;
+            }
+            g = gn;
+        }
+        tracing::debug!(before = e0, after = best_e, "refine");
+        Ok(best)
+    }
 }
 
 #[cfg(test)]
@@ -326,7 +294,18 @@ mod tests {
         };
         let contacts = [0, 10, 20, 30];
         let weights = EnergyWeights::default();
-        let run = |p: &RefineParams| refine(&hand, &object, &h, &contacts, None, &weights, 0.0, p);
+        let run = |p: &RefineParams| {
+            Refinement {
+                hand: &hand,
+                object: &object,
+                contacts: &contacts,
+                cylinder: None,
+                weights: &weights,
+                lambda_reg: 0.0,
+                params: p,
+            }
+            .refine(&h)
+        };
         let r = run(&RefineParams::default()).unwrap();
         let (before, _) = covered(&hand, &sdf, &h);
         let (after, deepest) = covered(&hand, &sdf, &r);

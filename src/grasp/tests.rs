@@ -374,7 +374,7 @@ fn an_sdf_of_another_mesh_is_a_clear_error() {
 #[test]
 fn polishing_more_candidates_never_ends_with_a_worse_refined_objective() {
     use super::energy::{HandModel, ObjectModel};
-    use super::refine::objective;
+    use super::refine::Refinement;
     use super::setup::surface_grid;
     let mesh = centered_box(HALF);
     let sdf = sdf_of(&mesh);
@@ -411,9 +411,16 @@ fn polishing_more_candidates_never_ends_with_a_worse_refined_objective() {
             .collect();
         let contacts: [u16; 4] = contacts.try_into().expect("4 contacts");
         let h: [f32; 51] = g.h.clone().try_into().expect("51 values");
-        objective(
-            &hand, &object, &h, &contacts, None, &p.weights, 0.0, &p.refine,
-        )
+        Refinement {
+            hand: &hand,
+            object: &object,
+            contacts: &contacts,
+            cylinder: None,
+            weights: &p.weights,
+            lambda_reg: 0.0,
+            params: &p.refine,
+        }
+        .objective(&h)
         .unwrap()
     };
     let (one, four) = (score(&params(1)), score(&params(4)));

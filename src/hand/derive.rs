@@ -32,11 +32,11 @@ const LIMITS: [([f32; 3], [f32; 3]); 6] = [
     ([-0.35, -0.10, -0.10], [1.40, 0.10, 0.10]),
 ];
 
-/// Relaxed, slightly flexed prior mean (flexion only) per segment, same rows as [`LIMITS`].
 /// Where the heel keypoints sit, as a fraction of the palm row's distance from the wrist along
 /// the fingers (the wrist end of the mesh is at 0).
 pub const HEEL_FRACTION: f64 = 0.45;
 
+/// Relaxed, slightly flexed prior mean (flexion only) per segment, same rows as [`LIMITS`].
 const PRIOR_FLEX: [f32; 6] = [0.30, 0.35, 0.20, 0.15, 0.20, 0.15];
 
 /// A skinned right-hand mesh in the wrist-local frame (metres, fingers along −x, palm −y).
