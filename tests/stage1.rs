@@ -130,6 +130,39 @@ fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     ran.sort();
     assert_eq!(ran, ["grasp", "hand-metrics", "hands"]);
     assert!(r.log.hits().contains(&"grasp-random"));
+
+    // Per-grasp rows: only the table re-runs; each pooled row is followed by its grasps, whose
+    // figures it pools (drift: their mean; deepest penetration: their maximum).
+    let text = std::fs::read_to_string(&pipe).unwrap();
+    std::fs::write(
+        &pipe,
+        text.replacen(
+            "params = { samples = 300 }",
+            "params = { samples = 300, per-grasp = true }",
+            1,
+        ),
+    )
+    .unwrap();
+    assert_eq!(run().log.ran(), ["hand-metrics"]);
+    let table: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out/hand-metrics/hand_metrics.json")).unwrap(),
+    )
+    .unwrap();
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2 * (1 + n));
+    for block in rows.chunks(1 + n) {
+        assert_eq!(block[0]["label"]["grasp"], "all");
+        let value = |r: &serde_json::Value, c: usize| r["values"][c].as_f64().unwrap_or(0.0);
+        let grasps = &block[1..];
+        assert!(grasps.iter().all(|r| {
+            let g = r["label"]["grasp"].as_str().unwrap();
+            g.starts_with('p') && (g.contains("left") || g.contains("right"))
+        }));
+        let mean_drift = grasps.iter().map(|r| value(r, 5)).sum::<f64>() / n as f64;
+        assert!((value(&block[0], 5) - mean_drift).abs() < 1e-3);
+        let deepest = grasps.iter().map(|r| value(r, 2)).fold(0.0, f64::max);
+        assert!((value(&block[0], 2) - deepest).abs() < 1e-3);
+    }
 }
 
 #[test]

@@ -8,7 +8,10 @@
 //!   columns [`COLUMNS`]: contact coverage (%), penetration mean and max (cm), mean E_fc, share
 //!   of the hand inside the cylinder (%), wrist drift from the mean input wrist (cm), and the
 //!   number of grasps (see [`crate::metrics::hand`]).
-//! - Params: `samples` — object surface samples of the penetration metric (2000).
+//! - Params: `samples` — object surface samples of the penetration metric (2000); `per-grasp`
+//!   (false) — also one row per grasp after each pooled row, labelled `grasp = p<person>
+//!   <hand> <phase>` (the pooled row's `grasp` is `all`), so that a hand that ends without
+//!   contact shows even when the others carry the scene's figure.
 //! - Key parts: upstream digests, the built-in hand (embedded), params, `VERSION`.
 //! - Export: `hand_metrics.md|csv|json`.
 //!
@@ -32,6 +35,9 @@ pub struct HandMetricsParams {
     /// Object surface samples for the penetration metric.
     #[serde(default = "default_samples")]
     pub samples: usize,
+    /// Also one row per grasp.
+    #[serde(default)]
+    pub per_grasp: bool,
 }
 
 fn default_samples() -> usize {
@@ -42,6 +48,7 @@ impl Default for HandMetricsParams {
     fn default() -> Self {
         Self {
             samples: DEFAULT_SAMPLES,
+            per_grasp: false,
         }
     }
 }
@@ -88,17 +95,21 @@ impl Step for HandMetrics {
         let hand = super::hand_model::hands_or_builtin(inputs)?;
         let mut rows = Vec::new();
         for (node, grasps) in inputs.many::<Grasps>("grasps")? {
-            let (_, s) = grasps_summary(grasps, &scene.mesh, &hand, p.samples)
+            let (figures, s) = grasps_summary(grasps, &scene.mesh, &hand, p.samples)
                 .map_err(StepError::bad_input)?;
+            let method = node.split('[').next().unwrap_or(node).to_string();
+            let label = |grasp: Option<String>| {
+                let mut l = vec![
+                    ("scene".to_string(), label.clone()),
+                    ("method".to_string(), method.clone()),
+                ];
+                l.extend(grasp.map(|g| ("grasp".to_string(), g)));
+                l
+            };
+            let values = |v: [f64; 7]| v.into_iter().map(Some).collect();
             rows.push(Row {
-                label: vec![
-                    ("scene".into(), label.clone()),
-                    (
-                        "method".into(),
-                        node.split('[').next().unwrap_or(node).into(),
-                    ),
-                ],
-                values: [
+                label: label(p.per_grasp.then(|| "all".to_string())),
+                values: values([
                     s.cc_pct,
                     s.pen_cm,
                     s.pen_max_cm,
@@ -106,11 +117,26 @@ impl Step for HandMetrics {
                     s.in_cylinder_pct,
                     s.drift_cm,
                     s.grasps as f64,
-                ]
-                .into_iter()
-                .map(Some)
-                .collect(),
+                ]),
             });
+            if !p.per_grasp {
+                continue;
+            }
+            for f in &figures {
+                let name = format!("p{} {:?} {}", f.person, f.hand, f.phase).to_lowercase();
+                rows.push(Row {
+                    label: label(Some(name)),
+                    values: values([
+                        f.cc_pct,
+                        f.pen_mean_cm,
+                        f.pen_max_cm,
+                        f.e_fc,
+                        f.in_cylinder_pct,
+                        f.drift_cm,
+                        1.0,
+                    ]),
+                });
+            }
         }
         Ok(Table {
             title: "Hand metrics".into(),
