@@ -56,6 +56,22 @@ proptest! {
 }
 
 #[test]
+fn npy_f32_keeps_a_signalling_nan() {
+    // Found by the property test: reading `<f4` through f64 quieted 0x7f800001 to 0x7fc00001.
+    let data = [
+        f32::from_bits(0x7f80_0001),
+        f32::from_bits(0xffbf_ffff),
+        1.0,
+    ];
+    let dir = tmp();
+    let path = dir.path().join("nan.npy");
+    write_npy_f32(&path, &[3], &data).expect("write");
+    let (_, d) = read_npy_f32(&path).expect("read");
+    let bits: Vec<u32> = d.iter().map(|x| x.to_bits()).collect();
+    assert_eq!(bits, [0x7f80_0001, 0xffbf_ffff, 1.0f32.to_bits()]);
+}
+
+#[test]
 fn npy_f64_is_read_as_f32() {
     let values = [1.5f64, -2.25, 1e-3, 3.0e38, 0.1, 7.0];
     let payload: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();

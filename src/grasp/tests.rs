@@ -143,6 +143,22 @@ fn a_cylinder_that_misses_the_object_is_moved_onto_it() {
     assert!(g.grasps[0].mean_wrist.distance(input) < 0.02);
 }
 
+/// Asserts that a fallback moved the cylinders by a translation: the mean axis keeps its
+/// direction (`before` is the mean segment before the move).
+fn assert_translated(before: &crate::motion::cylinder::Segment, after: &Cylinders) {
+    let seg = after.mean_segment();
+    let d0 = (before.upper - before.lower).normalize();
+    assert!(d0.dot((seg.upper - seg.lower).normalize()) > 0.9999);
+}
+
+/// Asserts that `fallback` leaves the test cylinders of `wrist` and `arm` as they are.
+fn assert_left_alone(wrist: Vec3, arm: Vec3, fallback: impl Fn(&mut Cylinders) -> Option<String>) {
+    let mut c = super::bench::forearm_cylinders(wrist, arm, 4);
+    let copy = c.clone();
+    assert!(fallback(&mut c).is_none(), "wrist {wrist} arm {arm}");
+    assert_eq!(c, copy);
+}
+
 #[test]
 fn reach_fallback_puts_the_axis_within_half_a_radius_of_the_surface() {
     let mesh = centered_box(HALF);
@@ -157,15 +173,11 @@ fn reach_fallback_puts_the_axis_within_half_a_radius_of_the_surface() {
         .map(|i| sdf.sample(seg.upper.lerp(seg.lower, i as f32 / 32.0)))
         .fold(f32::INFINITY, f32::min);
     assert!((closest - 0.035).abs() < 0.01, "closest {closest}");
-    // A translation: the axis keeps its direction.
-    let d0 = (before.upper - before.lower).normalize();
-    let d1 = (seg.upper - seg.lower).normalize();
-    assert!(d0.dot(d1) > 0.9999);
+    assert_translated(&before, &c);
     // A reaching cylinder is left alone.
-    let mut near = super::bench::forearm_cylinders(Vec3::new(0.2, 0.0, 0.0), Vec3::X * 0.25, 4);
-    let copy = near.clone();
-    assert!(reach_fallback(&mut near, &sdf, 0.02).is_none());
-    assert_eq!(near, copy);
+    assert_left_alone(Vec3::new(0.2, 0.0, 0.0), Vec3::X * 0.25, |c| {
+        reach_fallback(c, &sdf, 0.02)
+    });
 }
 
 #[test]
@@ -188,9 +200,7 @@ fn hand_reach_fallback_brings_a_hand_pointing_away_onto_the_surface() {
         sdf.sample(c.mean_wrist)
     );
     assert!((c.mean_wrist - wrist).normalize().dot(Vec3::NEG_X) > 0.99);
-    let seg = c.mean_segment();
-    let d0 = (before.upper - before.lower).normalize();
-    assert!(d0.dot((seg.upper - seg.lower).normalize()) > 0.9999);
+    assert_translated(&before, &c);
     // Within reach (3 cm off), the hand pointing at the box, or switched off: left alone.
     for (x, elbow, reach) in [
         (0.03, -0.25, 0.035),
@@ -198,13 +208,7 @@ fn hand_reach_fallback_brings_a_hand_pointing_away_onto_the_surface() {
         (0.06, -0.25, 0.0),
     ] {
         let w = Vec3::new(HALF.x + x, 0.0, 0.0);
-        let mut k = super::bench::forearm_cylinders(w, Vec3::X * elbow, 4);
-        let copy = k.clone();
-        assert!(
-            hand_reach_fallback(&mut k, &sdf, reach).is_none(),
-            "{x} {elbow} {reach}"
-        );
-        assert_eq!(k, copy);
+        assert_left_alone(w, Vec3::X * elbow, |c| hand_reach_fallback(c, &sdf, reach));
     }
 }
 
@@ -222,15 +226,12 @@ fn inside_fallback_moves_a_buried_wrist_just_outside_the_surface() {
     assert!((s - INSIDE_TARGET).abs() < 0.003, "wrist sdf {s}");
     // Out through the nearest (+x) face, by a translation.
     assert!((c.mean_wrist - wrist).normalize().dot(Vec3::X) > 0.99);
-    let seg = c.mean_segment();
-    let d0 = (before.upper - before.lower).normalize();
-    assert!(d0.dot((seg.upper - seg.lower).normalize()) > 0.9999);
+    assert_translated(&before, &c);
     // 1 cm deep (under the 2 cm margin), outside, or switched off: left alone.
     for (w, margin) in [(0.14, 0.02), (0.2, 0.02), (0.09, 0.0)] {
-        let mut k = super::bench::forearm_cylinders(Vec3::new(w, 0.0, 0.0), Vec3::X * 0.25, 4);
-        let copy = k.clone();
-        assert!(inside_fallback(&mut k, &sdf, margin).is_none(), "w {w}");
-        assert_eq!(k, copy);
+        assert_left_alone(Vec3::new(w, 0.0, 0.0), Vec3::X * 0.25, |c| {
+            inside_fallback(c, &sdf, margin)
+        });
     }
 }
 

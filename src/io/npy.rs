@@ -111,15 +111,33 @@ fn element_count(shape: &[usize]) -> Option<usize> {
     shape.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d))
 }
 
-/// Decode an in-memory `.npy` file of floats.
+/// Decode an in-memory `.npy` file of floats; `<f4` values keep their exact bits (a signalling
+/// NaN included), `<f8` values are rounded to `f32`.
 fn decode_npy_f32(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
-    let (shape, data) = decode_npy(bytes, false)?;
-    Ok((shape, data.into_iter().map(|v| v as f32).collect()))
+    decode_npy(bytes, false, |kind, size, b| match (kind, size) {
+        (b'f', 4) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+        _ => f64::from_le_bytes(b) as f32,
+    })
 }
 
 /// Decode an in-memory `.npy` file of numbers as `f64`: floats always, integers
 /// (`i1`–`i8`, `u1`–`u8`) when `integers` is set (converted exactly up to 2⁵³).
-fn decode_npy(bytes: &[u8], integers: bool) -> Result<(Vec<usize>, Vec<f64>), String> {
+fn decode_npy_f64(bytes: &[u8], integers: bool) -> Result<(Vec<usize>, Vec<f64>), String> {
+    decode_npy(bytes, integers, |kind, size, b| match (kind, size) {
+        (b'f', 4) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        (b'f', _) => f64::from_le_bytes(b),
+        (b'i', _) => i64::from_le_bytes(b) as f64,
+        _ => u64::from_le_bytes(b) as f64,
+    })
+}
+
+/// Decode an in-memory `.npy` file: each element, as `(kind, size, little-endian bytes
+/// sign-extended to 8)`, goes through `convert`; integer kinds only when `integers` is set.
+fn decode_npy<T>(
+    bytes: &[u8],
+    integers: bool,
+    convert: impl Fn(u8, usize, [u8; 8]) -> T,
+) -> Result<(Vec<usize>, Vec<T>), String> {
     if bytes.len() < MAGIC.len() + 2 || &bytes[..MAGIC.len()] != MAGIC {
         return Err("not an npy file (bad magic string)".into());
     }
@@ -195,12 +213,7 @@ fn decode_npy(bytes: &[u8], integers: bool) -> Result<(Vec<usize>, Vec<f64>), St
             if negative {
                 b[size..].fill(0xff);
             }
-            match (kind, size) {
-                (b'f', 4) => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                (b'f', _) => f64::from_le_bytes(b),
-                (b'i', _) => i64::from_le_bytes(b) as f64,
-                _ => u64::from_le_bytes(b) as f64,
-            }
+            convert(kind, size, b)
         })
         .collect();
     Ok((header.shape, data))
@@ -210,7 +223,7 @@ fn decode_npy(bytes: &[u8], integers: bool) -> Result<(Vec<usize>, Vec<f64>), St
 /// face and kinematic-tree tables of a body model): `(shape, data)`, `data` row-major.
 pub fn read_npz_f64(path: &Path, key: &str) -> Result<(Vec<usize>, Vec<f64>), DataError> {
     let bytes = npz_entry(path, key)?;
-    decode_npy(&bytes, true).map_err(|m| npz_error(path, format!("array `{key}`: {m}")))
+    decode_npy_f64(&bytes, true).map_err(|m| npz_error(path, format!("array `{key}`: {m}")))
 }
 
 #[cfg(test)]
