@@ -54,6 +54,22 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The nodes that ran, sorted.
+fn sorted_ran(r: &graph::RunReport) -> Vec<&str> {
+    let mut ran = r.log.ran();
+    ran.sort();
+    ran
+}
+
+/// The hand-model node and every step that reads its hands (sorted).
+const READERS_OF_THE_HAND: [&str; 5] = [
+    "grasp",
+    "grasp-random",
+    "hand-metrics",
+    "hand-model",
+    "hands",
+];
+
 #[test]
 fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     let dir = tempfile::tempdir().unwrap();
@@ -126,9 +142,7 @@ fn stage1_pipeline_runs_caches_and_reruns_only_what_an_edit_touches() {
     )
     .unwrap();
     let r = run();
-    let mut ran = r.log.ran();
-    ran.sort();
-    assert_eq!(ran, ["grasp", "hand-metrics", "hands"]);
+    assert_eq!(sorted_ran(&r), ["grasp", "hand-metrics", "hands"]);
     assert!(r.log.hits().contains(&"grasp-random"));
 
     // Per-grasp rows: only the table re-runs; each pooled row is followed by its grasps, whose
@@ -209,18 +223,7 @@ fn a_user_hand_model_feeds_every_stage1_step_and_an_edit_reruns_only_them() {
     let plain = run(&base, "plain");
     assert!(plain.log.ran().contains(&"grasp"));
     let r = run(&with_hand, "user");
-    let mut ran = r.log.ran();
-    ran.sort();
-    assert_eq!(
-        ran,
-        [
-            "grasp",
-            "grasp-random",
-            "hand-metrics",
-            "hand-model",
-            "hands"
-        ]
-    );
+    assert_eq!(sorted_ran(&r), READERS_OF_THE_HAND);
     // The same hand gives the same grasps as the built-in default.
     let grasps = |name: &str| {
         std::fs::read_to_string(dir.path().join(name).join("grasps/grasps.json")).unwrap()
@@ -234,18 +237,7 @@ fn a_user_hand_model_feeds_every_stage1_step_and_an_edit_reruns_only_them() {
     .unwrap();
     assert_ne!(std::fs::read_to_string(&model).unwrap(), builtin);
     let r = run(&with_hand, "user");
-    let mut ran = r.log.ran();
-    ran.sort();
-    assert_eq!(
-        ran,
-        [
-            "grasp",
-            "grasp-random",
-            "hand-metrics",
-            "hand-model",
-            "hands"
-        ]
-    );
+    assert_eq!(sorted_ran(&r), READERS_OF_THE_HAND);
     // A format the file is not is a clear error naming the node.
     let bad = with_hand.replace(
         "[steps.hand-model]\ninputs = { model = \"files.model\" }",

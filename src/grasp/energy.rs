@@ -99,12 +99,16 @@ pub struct HandModel {
     pub radii: Vec<f32>,
     /// The vertices entering `E_reg`.
     pub reg_vertices: Vec<u32>,
+    /// The palm-side vertices of the refinement's coverage pull
+    /// ([`super::refine::inner_vertices`]).
+    pub inner_vertices: Vec<u32>,
 }
 
 impl HandModel {
-    /// Derives the volume and the `E_reg` subset of `asset`.
+    /// Derives the volume, the `E_reg` subset and the palm-side vertices of `asset`.
     pub fn new(asset: HandAsset) -> HandModel {
         let prims = hand_primitives(&asset);
+        let inner_vertices = super::refine::inner_vertices(&asset);
         let radii = asset.keypoints.iter().map(|k| k.radius).collect();
         let reg_vertices = (0..asset.vertices.len() as u32)
             .step_by(REG_STRIDE)
@@ -114,6 +118,7 @@ impl HandModel {
             prims,
             radii,
             reg_vertices,
+            inner_vertices,
         }
     }
 

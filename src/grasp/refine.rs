@@ -157,12 +157,11 @@ pub struct Refinement<'a> {
 }
 
 impl Refinement<'_> {
-    /// `E_ref` at `x` and, when `grad`, its gradient (zeros otherwise). `inner` are the
-    /// [`inner_vertices`]; `scratch` and `sparse` are reused buffers.
+    /// `E_ref` at `x` and, when `grad`, its gradient (zeros otherwise); `scratch` and `sparse`
+    /// are reused buffers.
     fn energy(
         &self,
         x: &[f32; POSE_DIM],
-        inner: &[u32],
         scratch: &mut Scratch,
         sparse: &mut Vec<(u32, Vec3)>,
         grad: bool,
@@ -182,6 +181,7 @@ impl Refinement<'_> {
         )?;
         let tape = Tape::new(asset, x)?;
         sparse.clear();
+        let inner = &self.hand.inner_vertices;
         let e = extra(asset, &tape, self.object, inner, self.params, sparse);
         let mut g = base.grad;
         if grad {
@@ -199,8 +199,7 @@ impl Refinement<'_> {
     /// `E_ref` at `h` (see the module documentation), without gradients: the score by which
     /// [`super::batch`] chooses among its polished candidates.
     pub fn objective(&self, h: &[f32; POSE_DIM]) -> Result<f32, HandError> {
-        let inner = inner_vertices(&self.hand.asset);
-        let (e, _) = self.energy(h, &inner, &mut Scratch::default(), &mut Vec::new(), false)?;
+        let (e, _) = self.energy(h, &mut Scratch::default(), &mut Vec::new(), false)?;
         Ok(e)
     }
 
@@ -210,11 +209,9 @@ impl Refinement<'_> {
         if p.steps == 0 {
             return Ok(*h);
         }
-        let inner = inner_vertices(&self.hand.asset);
         let mut scratch = Scratch::default();
         let mut sparse = Vec::new();
-        let mut energy =
-            |x: &[f32; POSE_DIM]| self.energy(x, &inner, &mut scratch, &mut sparse, true);
+        let mut energy = |x: &[f32; POSE_DIM]| self.energy(x, &mut scratch, &mut sparse, true);
         let (mut x, mut m, mut v) = (*h, [0.0f32; POSE_DIM], [0.0f32; POSE_DIM]);
         let (e0, mut g) = energy(&x)?;
         let (mut best, mut best_e) = (x, e0);

@@ -333,17 +333,16 @@ pub fn build_asset(dir: &Path) -> Result<HandAsset, HandError> {
         ));
     }
     let pos: Vec<DVec3> = kept.iter().map(|&v| local(obj.vertices[v])).collect();
-    let mut weights = Vec::with_capacity(kept.len());
-    let mut dominant = Vec::with_capacity(kept.len());
-    for &v in &kept {
-        let mut acc = [0.0f64; NUM_JOINTS];
-        for &(j, w) in &per_vertex[v] {
-            acc[j.unwrap_or(0)] += w;
-        }
-        let (list, dom) = sparse_weights(&acc);
-        weights.push(list);
-        dominant.push(dom);
-    }
+    let weights: Vec<_> = kept
+        .iter()
+        .map(|&v| {
+            let mut acc = [0.0f64; NUM_JOINTS];
+            for &(j, w) in &per_vertex[v] {
+                acc[j.unwrap_or(0)] += w;
+            }
+            sparse_weights(&acc).0
+        })
+        .collect();
 
     // Joints, bone tails and rotation-plane normals of the finger joints.
     let joints: Vec<DVec3> = MH_BONES
@@ -377,7 +376,6 @@ pub fn build_asset(dir: &Path) -> Result<HandAsset, HandError> {
             pos,
             faces,
             weights,
-            dominant,
             joints,
             tips,
             tails,

@@ -47,8 +47,6 @@ pub struct RawHand {
     pub faces: Vec<[u32; 3]>,
     /// Sparse skin weights per vertex over the 16 MANO-ordered joints, summing to 1.
     pub weights: Vec<Vec<(u8, f32)>>,
-    /// The joint of each vertex's largest weight.
-    pub dominant: Vec<usize>,
     /// The 16 rest joints (MANO order), the wrist at the origin.
     pub joints: Vec<DVec3>,
     /// The 5 fingertips (index, middle, pinky, ring, thumb).
@@ -83,11 +81,16 @@ pub fn sparse_weights(acc: &[f64; NUM_JOINTS]) -> (Vec<(u8, f32)>, usize) {
     for p in &mut list {
         p.1 /= s;
     }
-    let dom = list
+    let dom = dominant_joint(&list);
+    (list, dom)
+}
+
+/// The joint of a vertex's largest weight (0 when it has none).
+pub fn dominant_joint(weights: &[(u8, f32)]) -> usize {
+    weights
         .iter()
         .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(0, |p| p.0 as usize);
-    (list, dom)
+        .map_or(0, |p| p.0 as usize)
 }
 
 /// The full asset of `raw` (see the module documentation), validated; `path` names the source
@@ -97,12 +100,12 @@ pub fn derive_asset(raw: RawHand, meta: Provenance, path: &Path) -> Result<HandA
         pos,
         mut faces,
         weights,
-        dominant,
         joints,
         tips,
         tails,
         planes,
     } = raw;
+    let dominant: Vec<usize> = weights.iter().map(|w| dominant_joint(w)).collect();
     if joints.len() != NUM_JOINTS || tips.len() != 5 || tails.len() != 15 || planes.len() != 15 {
         return Err(HandError::invalid(
             path,
@@ -110,7 +113,7 @@ pub fn derive_asset(raw: RawHand, meta: Provenance, path: &Path) -> Result<HandA
             "a hand needs 16 joints, 5 tips and 15 bones",
         ));
     }
-    if pos.len() != weights.len() || pos.len() != dominant.len() || faces.is_empty() {
+    if pos.len() != weights.len() || faces.is_empty() {
         return Err(HandError::invalid(
             path,
             "vertices",

@@ -398,7 +398,6 @@ fn build(
             pos,
             faces,
             weights,
-            dominant,
             joints,
             tips,
             tails,
