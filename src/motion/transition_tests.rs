@@ -408,25 +408,13 @@ fn blend_opens_fingers_that_would_enter_the_object() {
 fn mismatched_inputs_are_errors() {
     let (scene, mut phases, mut grasps) = scene(false);
     let sdf = box_sdf();
+    let hands = HandModels::builtin().unwrap();
+    let params = TransitionParams::default();
     grasps.grasps[0].h.pop();
-    let e = scene_hands(
-        &scene,
-        &phases,
-        &grasps,
-        &sdf,
-        &HandModels::builtin().unwrap(),
-        &TransitionParams::default(),
-    );
+    let e = scene_hands(&scene, &phases, &grasps, &sdf, &hands, &params);
     assert!(matches!(e, Err(TransitionError::Grasp { .. })));
     phases.hands.clear();
-    let e = scene_hands(
-        &scene,
-        &phases,
-        &grasps,
-        &sdf,
-        &HandModels::builtin().unwrap(),
-        &TransitionParams::default(),
-    );
+    let e = scene_hands(&scene, &phases, &grasps, &sdf, &hands, &params);
     assert!(matches!(e, Err(TransitionError::Shape(_))));
     assert!(
         TransitionParams {
