@@ -41,21 +41,18 @@ pub fn running_mean(values: &[f64], window: usize) -> Vec<f64> {
 
 /// Render the loss curve of `csv` to `png` (800 × 400).
 pub fn write_loss_plot(csv: &Path, png: &Path) -> Result<(), DataError> {
+    write_loss_plot_titled(csv, png, "training loss (log scale)")
+}
+
+/// [`write_loss_plot`] with another title.
+pub fn write_loss_plot_titled(csv: &Path, png: &Path, title: &str) -> Result<(), DataError> {
     let rows = read_loss_csv(csv)?;
     let (w, h) = (800u32, 400u32);
     let mut img = RgbImage::new(w, h, [255, 255, 255]);
     let plot = Rect::new(70, 30, w as i64 - 90, h as i64 - 70);
     img.stroke_rect(plot, [0, 0, 0]);
     let full = img.bounds();
-    draw_text(
-        &mut img,
-        70,
-        8,
-        "training loss (log scale)",
-        2,
-        [0, 0, 0],
-        full,
-    );
+    draw_text(&mut img, 70, 8, title, 2, [0, 0, 0], full);
     if rows.len() >= 2 {
         let losses: Vec<f64> = rows.iter().map(|r| r.1).collect();
         let smooth = running_mean(&losses, 50);

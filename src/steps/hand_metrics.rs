@@ -2,7 +2,9 @@
 //! of one scene, as a table.
 //!
 //! - Inputs: `scene` — the [`Scene`] whose object was grasped; `grasps` — gathers [`Grasps`]
-//!   (e.g. the cylinder-bounded grasps and the no-cylinder ablation); `hand` (optional) — the
+//!   (e.g. the cylinder-bounded grasps and the no-cylinder ablation); `assembled` (optional) —
+//!   gathers `assemble` results, measured on their grasps as placed on the refined wrists (one
+//!   row each, after the `grasps` rows); `hand` (optional) — the
 //!   `hand-model` step's hands the grasps were made with (default: the built-in hand).
 //! - Output: a [`Table`], one row per `grasps` input labelled `(scene, method)` by node names;
 //!   columns [`COLUMNS`]: contact coverage (%), penetration mean and max (cm), mean E_fc, share
@@ -15,7 +17,7 @@
 //! - Key parts: upstream digests, the built-in hand (embedded), params, `VERSION`.
 //! - Export: `hand_metrics.md|csv|json`.
 //!
-//! Versions: 1 — first version.
+//! Versions: 1 — first version. (The `assembled` input adds rows; existing keys are unchanged.)
 
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
@@ -78,6 +80,7 @@ impl Step for HandMetrics {
         vec![
             Slot::value::<Scene>("scene"),
             Slot::many::<Grasps>("grasps"),
+            Slot::many::<crate::dno::assemble::Assembled>("assembled").optional(),
             Slot::value::<crate::hand::HandModels>("hand").optional(),
         ]
     }
@@ -94,7 +97,12 @@ impl Step for HandMetrics {
         let label = super::evaluate::scene_label(ctx.node);
         let hand = super::hand_model::hands_or_builtin(inputs)?;
         let mut rows = Vec::new();
-        for (node, grasps) in inputs.many::<Grasps>("grasps")? {
+        let assembled = inputs.many::<crate::dno::assemble::Assembled>("assembled")?;
+        let sources = inputs
+            .many::<Grasps>("grasps")?
+            .into_iter()
+            .chain(assembled.into_iter().map(|(node, a)| (node, &a.grasps)));
+        for (node, grasps) in sources {
             let (figures, s) = grasps_summary(grasps, &scene.mesh, &hand, p.samples)
                 .map_err(StepError::bad_input)?;
             let method = node.split('[').next().unwrap_or(node).to_string();

@@ -1,9 +1,12 @@
 //! Pipeline steps: one file per step, each registered in [`registry`].
 
+pub mod assemble;
 pub mod baseline;
+pub mod bodies;
 pub mod compose;
 pub mod contacts;
 pub mod dataset;
+pub mod dno;
 pub mod evaluate;
 pub mod grasp;
 pub mod hand_metrics;
@@ -37,4 +40,7 @@ pub fn registry() -> Registry {
         .with::<evaluate::Evaluate>()
         .with::<evaluate::Concat>()
         .with::<dataset::DatasetStep>()
+        .with::<dno::Dno>()
+        .with::<bodies::Bodies>()
+        .with::<assemble::Assemble>()
 }

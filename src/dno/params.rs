@@ -1,0 +1,255 @@
+//! The parameters of Stage 2 (SPEC §6 defaults; every value a pipeline param, kebab-case).
+
+use super::objectives::{Shape, Weights};
+use serde::{Deserialize, Serialize};
+
+/// What `z` is optimised through.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// DNO: `z` through the K-step DDIM chain of the prior (the method).
+    #[default]
+    Prior,
+    /// The ablation "w/o prior": the same objectives optimised directly on the joints.
+    Direct,
+}
+
+/// Where `z` starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// The DDIM inversion of the input (SPEC §6).
+    #[default]
+    Inversion,
+    /// Standard normal noise (the node's seed).
+    Random,
+}
+
+/// One objective: its weight and whether it is on.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Term {
+    /// Weight.
+    pub weight: f32,
+    /// On or off (off = weight 0).
+    #[serde(default = "on")]
+    pub on: bool,
+}
+
+fn on() -> bool {
+    true
+}
+
+impl Term {
+    const fn new(weight: f32) -> Self {
+        Term { weight, on: true }
+    }
+
+    /// The weight in use (0 when off).
+    pub fn value(&self) -> f32 {
+        if self.on { self.weight } else { 0.0 }
+    }
+}
+
+/// Parameters of the `dno` step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct DnoParams {
+    /// The person this node refines (index in the scene).
+    pub person: usize,
+    /// [`Mode::Prior`] (DNO) or [`Mode::Direct`] (ablation).
+    pub mode: Mode,
+    /// Where `z` starts.
+    pub init: Init,
+    /// Frame rate of the prior (20).
+    pub fps: f64,
+    /// Feature frames per window (120 = 6 s).
+    pub window: usize,
+    /// Frames shared by consecutive windows (blended).
+    pub overlap: usize,
+    /// DDIM steps of the chain (K = 10).
+    pub ddim_steps: usize,
+    /// Optimisation steps (500).
+    pub steps: usize,
+    /// Adam learning rate (5e-2; on the joints in `direct` mode: `direct-lr`).
+    pub lr: f32,
+    /// Learning rate of `direct` mode (m).
+    pub direct_lr: f32,
+    /// Linear warm-up steps (50).
+    pub warmup: usize,
+    /// Std of the perturbation added to `z` each step, times the learning-rate fraction (1e-4).
+    pub perturb: f32,
+    /// Weight of the noise decorrelation regulariser (1000).
+    pub decorrelate: f32,
+    /// Per-sample gradient normalisation.
+    pub normalise_gradient: bool,
+    /// Std of the jitter σ added to the input joints in `L_body`, each step (0.01 m).
+    pub sigma: f32,
+    /// Input wrist farther than this from its grasp target switches `L_body` to root-relative (m).
+    pub root_relative_distance: f32,
+    /// `δ` of `L_foot` (m).
+    pub foot_height: f32,
+    /// `τ` of `L_fs` (m/s).
+    pub fs_speed: f32,
+    /// Fraction of the steps after which the late terms (`fs`, `col`, `col-object`) switch on.
+    pub late_start: f32,
+    /// `L_body`.
+    pub body: Term,
+    /// `L_foot`.
+    pub foot: Term,
+    /// `L_fs` (late).
+    pub fs: Term,
+    /// `L_contact`.
+    pub contact: Term,
+    /// `L_IG` direction part.
+    pub ig_dir: Term,
+    /// `L_IG` velocity part.
+    pub ig_vel: Term,
+    /// `L_col` between persons (late; off for the first person).
+    pub col: Term,
+    /// `L_col` against the object SDF (late; needs the `sdf` input).
+    pub col_object: Term,
+    /// `L_em`.
+    pub em: Term,
+}
+
+impl Default for DnoParams {
+    fn default() -> Self {
+        DnoParams {
+            person: 0,
+            mode: Mode::Prior,
+            init: Init::Inversion,
+            fps: 20.0,
+            window: 120,
+            overlap: 20,
+            ddim_steps: 10,
+            steps: 500,
+            lr: 5e-2,
+            direct_lr: 2e-3,
+            warmup: 50,
+            perturb: 1e-4,
+            decorrelate: 1000.0,
+            normalise_gradient: true,
+            sigma: 0.01,
+            root_relative_distance: 0.15,
+            foot_height: 0.05,
+            fs_speed: 0.2,
+            late_start: 0.5,
+            body: Term::new(1.0),
+            foot: Term::new(0.1),
+            fs: Term::new(0.05),
+            contact: Term::new(5.0),
+            ig_dir: Term::new(0.02),
+            ig_vel: Term::new(1.0),
+            col: Term::new(10.0),
+            col_object: Term {
+                weight: 10.0,
+                on: false,
+            },
+            em: Term::new(2e-6),
+        }
+    }
+}
+
+impl DnoParams {
+    /// Cross-field checks: `Err((key path, message))`.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let bad = |k: &str, m: String| Err((k.to_string(), m));
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return bad("fps", format!("must be finite and > 0, got {}", self.fps));
+        }
+        if self.window < 8 {
+            return bad(
+                "window",
+                format!("must be at least 8 frames, got {}", self.window),
+            );
+        }
+        if self.overlap >= self.window {
+            return bad(
+                "overlap",
+                format!(
+                    "must be below the window ({}), got {}",
+                    self.window, self.overlap
+                ),
+            );
+        }
+        if self.ddim_steps == 0 {
+            return bad("ddim-steps", "must be at least 1".into());
+        }
+        if self.warmup > self.steps {
+            return bad("warmup", format!("must be at most steps ({})", self.steps));
+        }
+        let scalars = [
+            ("lr", self.lr),
+            ("direct-lr", self.direct_lr),
+            ("perturb", self.perturb),
+            ("decorrelate", self.decorrelate),
+            ("sigma", self.sigma),
+            ("root-relative-distance", self.root_relative_distance),
+            ("foot-height", self.foot_height),
+            ("fs-speed", self.fs_speed),
+            ("late-start", self.late_start),
+        ];
+        for (k, v) in scalars {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(k, format!("must be finite and >= 0, got {v}"));
+            }
+        }
+        if self.late_start > 1.0 {
+            return bad(
+                "late-start",
+                format!("must be in [0, 1], got {}", self.late_start),
+            );
+        }
+        for (k, t) in self.terms() {
+            if !(t.weight.is_finite() && t.weight >= 0.0) {
+                return bad(
+                    &format!("{k}.weight"),
+                    format!("must be finite and >= 0, got {}", t.weight),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The terms with their param names.
+    pub fn terms(&self) -> [(&'static str, Term); 9] {
+        [
+            ("body", self.body),
+            ("foot", self.foot),
+            ("fs", self.fs),
+            ("contact", self.contact),
+            ("ig-dir", self.ig_dir),
+            ("ig-vel", self.ig_vel),
+            ("col", self.col),
+            ("col-object", self.col_object),
+            ("em", self.em),
+        ]
+    }
+
+    /// The weights at optimisation step `step`: the late terms are 0 before `late-start`.
+    pub fn weights_at(&self, step: usize) -> Weights {
+        let late = step as f32 >= self.late_start * self.steps as f32;
+        let gate = |t: Term| if late { t.value() } else { 0.0 };
+        Weights {
+            body: self.body.value(),
+            foot: self.foot.value(),
+            fs: gate(self.fs),
+            contact: self.contact.value(),
+            ig_dir: self.ig_dir.value(),
+            ig_vel: self.ig_vel.value(),
+            col: gate(self.col),
+            col_object: gate(self.col_object),
+            em: self.em.value(),
+        }
+    }
+
+    /// The constants of the terms at the prior's frame rate.
+    pub fn shape(&self) -> Shape {
+        Shape {
+            fps: self.fps as f32,
+            foot_height: self.foot_height,
+            fs_speed: self.fs_speed,
+        }
+    }
+}
