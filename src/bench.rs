@@ -19,7 +19,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
     /// The pipeline the pipeline benchmarks use.
-    #[arg(long, default_value = "pipelines/demo.toml")]
+    #[arg(long, default_value = "pipelines/demo-stage0.toml")]
     pub pipeline: PathBuf,
 }
 
@@ -61,6 +61,11 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
         "prior",
         "motion prior: one forward (120 frames) and one DNO step (10-step DDIM chain, forward + backward) on the fast frozen-weight path (and on burn flex, *_burn_s), small and mdm",
         prior,
+    ),
+    (
+        "dno",
+        "Stage 2 on the default prior: one DNO step (dno_step_small_s: 10-step chain, objectives, backward, Adam; 120 frames, batch 1) and one 6-s window of 500 steps with every objective on (window_s)",
+        dno,
     ),
     (
         "grasp",
@@ -260,6 +265,31 @@ fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("dno_step_small_burn_s".into(), small.dno_step_burn_s),
             ("forward_mdm_burn_s".into(), mdm.forward_burn_s),
             ("dno_step_mdm_burn_s".into(), mdm.dno_step_burn_s),
+        ]),
+    })
+}
+
+fn dno(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::dno::{DnoParams, bench::bench_dno, default_prior};
+    let prior = default_prior()?;
+    let full = DnoParams::default();
+    // `runs` short windows for the step median, then one full window.
+    let short = DnoParams {
+        steps: 10 * args.runs.max(1),
+        warmup: 1,
+        ..full.clone()
+    };
+    let step = bench_dno(&prior, &short);
+    let window = bench_dno(&prior, &full);
+    Ok(BenchResult {
+        name: "dno".into(),
+        median_s: window.window_s,
+        runs: 1,
+        extra: BTreeMap::from([
+            ("dno_step_small_s".into(), step.step_s),
+            ("window_s".into(), window.window_s),
+            ("window_step_median_s".into(), window.step_s),
+            ("window_steps".into(), window.steps as f64),
         ]),
     })
 }

@@ -18,7 +18,7 @@ fn root() -> PathBuf {
 
 /// A copy of the demo pipeline in a temp dir pointing at the bundled scene.
 fn demo_pipeline(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("pipelines/demo.toml")).unwrap();
+    let text = std::fs::read_to_string(root().join("pipelines/demo-stage0.toml")).unwrap();
     let scene = root().join("assets/demo/scene.toml");
     let text = text.replace("../assets/demo/scene.toml", &scene.to_string_lossy());
     let p = dir.join("demo.toml");
@@ -309,20 +309,46 @@ fn compose_plot_and_glb_commands_write_their_files() {
     assert_eq!(bad.status.code(), Some(2));
 }
 
+/// The benchmark pipeline with its heavy parts made small: a coarse SDF, tiny grasp batches and
+/// two DNO steps through a 2-step chain (the figures are meaningless; the wiring is real).
+fn small_benchmark(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("pipelines/benchmark.toml")).unwrap();
+    let assets = root().join("assets");
+    let text = text
+        .replace("\"../assets", &format!("\"{}", assets.display()))
+        .replace("steps = 500", "steps = 2, warmup = 1, ddim-steps = 2")
+        .replace(
+            "inputs = { object = \"object-mesh\" }",
+            "inputs = { object = \"object-mesh\" }\nparams = { grid = { voxel = 0.016, refine = 2 } }",
+        )
+        .replace(
+            "inputs = { scene = \"noise\", contacts = \"contacts\", sdf = \"sdf\" }",
+            "inputs = { scene = \"noise\", contacts = \"contacts\", sdf = \"sdf\" }\n\
+             params = { frames = 2, perturbations = 2, steps = 20, polish = 1, refine = { steps = 5 } }",
+        );
+    let p = dir.join("benchmark.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 #[test]
 fn benchmark_pipeline_runs_and_is_then_cached() {
     let tmp = tempfile::tempdir().unwrap();
-    let p = root().join("pipelines/benchmark.toml");
+    let p = small_benchmark(tmp.path());
     let args = ["run", p.to_str().unwrap(), "--cache", "c", "--out", "o"];
     let first = ok(mochi(&args, tmp.path()));
-    assert!(first.contains("37 nodes, 37 ran"), "{first}");
+    // Two pairs of nodes share their keys (equal objects of two scenes): one of each runs.
+    assert!(first.contains("98 nodes, 96 ran, 2 cached"), "{first}");
     let second = ok(mochi(&args, tmp.path()));
-    assert!(second.contains("0 ran, 37 cached"), "{second}");
+    assert!(second.contains("0 ran, 98 cached"), "{second}");
     let table = std::fs::read_to_string(tmp.path().join("o/table/table.md")).unwrap();
-    // 6 scenes × (ground truth, noisy, two baselines).
+    // 6 scenes × (ground truth, noisy, two baselines, mochi).
     assert_eq!(
         table.lines().filter(|l| l.starts_with("| layout=")).count(),
-        24,
+        30,
         "{table}"
     );
+    assert!(table.contains("| mochi |"), "{table}");
+    let hands = std::fs::read_to_string(tmp.path().join("o/hand-table/table.md")).unwrap();
+    assert!(hands.contains("| assemble |"), "{hands}");
 }

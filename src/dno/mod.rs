@@ -12,10 +12,12 @@
 //!   the "w/o prior" ablation).
 //! - [`person`]: one person, end to end.
 //! - [`params`]: every default as a param.
+//! - [`bench`]: `mochi bench dno`.
 //! - [`assemble`]: the refined bodies as a scene, and the Stage 1 hands put on them.
 
 pub mod adam;
 pub mod assemble;
+pub mod bench;
 pub mod objectives;
 pub mod optimise;
 pub mod params;
@@ -29,8 +31,8 @@ mod grad_tests;
 mod tests;
 
 pub use optimise::PriorParts;
-pub use params::{DnoParams, Init, Mode};
-pub use person::{DnoError, PersonJob, RefinedPerson, refine_person};
+pub use params::{Ablation, DnoParams, Init, Mode};
+pub use person::{DnoError, PersonJob, RefinedPerson, RefinedPersons, refine_person};
 
 use crate::features::Normalizer;
 use crate::model::FastPrior;

@@ -25,6 +25,25 @@ pub enum Init {
     Random,
 }
 
+/// The ablations of paper Table 4, as one switch (so that one sweep axis runs them all).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ablation {
+    /// The full method.
+    #[default]
+    Full,
+    /// Without Stage 1 and `L_contact` (the grasp targets are not used).
+    NoStage1,
+    /// Without `L_pose` (`L_body`, `L_foot`, `L_fs`).
+    NoPose,
+    /// Without `L_IG`.
+    NoIg,
+    /// Without `L_col`.
+    NoCol,
+    /// Without the prior: the same objectives optimised directly on the joints.
+    NoPrior,
+}
+
 /// One objective: its weight and whether it is on.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
@@ -57,10 +76,15 @@ impl Term {
 pub struct DnoParams {
     /// The person this node refines (index in the scene).
     pub person: usize,
+    /// A `person` the scene does not have passes the earlier persons through with a note
+    /// instead of failing (for sweeps over scenes with different numbers of persons).
+    pub skip_missing: bool,
     /// [`Mode::Prior`] (DNO) or [`Mode::Direct`] (ablation).
     pub mode: Mode,
     /// Where `z` starts.
     pub init: Init,
+    /// An ablation applied on top of the other params ([`DnoParams::effective`]).
+    pub ablation: Ablation,
     /// Frame rate of the prior (20).
     pub fps: f64,
     /// Feature frames per window (120 = 6 s).
@@ -117,8 +141,10 @@ impl Default for DnoParams {
     fn default() -> Self {
         DnoParams {
             person: 0,
+            skip_missing: false,
             mode: Mode::Prior,
             init: Init::Inversion,
+            ablation: Ablation::Full,
             fps: 20.0,
             window: 120,
             overlap: 20,
@@ -210,6 +236,30 @@ impl DnoParams {
             }
         }
         Ok(())
+    }
+
+    /// These params with the ablation applied.
+    pub fn effective(&self) -> DnoParams {
+        let mut p = self.clone();
+        match self.ablation {
+            Ablation::Full => {}
+            Ablation::NoStage1 => p.contact.on = false,
+            Ablation::NoPose => {
+                p.body.on = false;
+                p.foot.on = false;
+                p.fs.on = false;
+            }
+            Ablation::NoIg => {
+                p.ig_dir.on = false;
+                p.ig_vel.on = false;
+            }
+            Ablation::NoCol => {
+                p.col.on = false;
+                p.col_object.on = false;
+            }
+            Ablation::NoPrior => p.mode = Mode::Direct,
+        }
+        p
     }
 
     /// The terms with their param names.

@@ -45,6 +45,18 @@ pub struct RefinedPerson {
     pub notes: Vec<String>,
 }
 
+/// The persons refined so far, in order: the output of a `dno` node (its own person last) and
+/// the input of the next one.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RefinedPersons {
+    /// The refined persons.
+    pub persons: Vec<RefinedPerson>,
+    /// What a node did not refine (e.g. a person index the scene does not have), in words.
+    pub notes: Vec<String>,
+    /// Whether the last entry of `persons` was refined by this node (false when it skipped).
+    pub last_is_new: bool,
+}
+
 /// Errors of Stage 2 for one person.
 #[derive(Debug, thiserror::Error)]
 pub enum DnoError {
@@ -110,6 +122,7 @@ pub fn refine_person(
     seed: u64,
     tick: &(dyn Fn() + Sync),
 ) -> Result<RefinedPerson, DnoError> {
+    let p = &p.effective();
     let scene = job.scene;
     let count = scene.persons.len();
     let person = scene.persons.get(p.person).ok_or(DnoError::NoPerson {

@@ -45,35 +45,7 @@ fn params(person: usize) -> DnoParams {
 
 /// A person walking along +z at 1 m/s, `frames` frames at 30 fps, `x` to the side.
 fn walker(name: &str, frames: usize, x: f32) -> Person {
-    let mut rest = vec![Vec3::ZERO; 22];
-    rest[0] = Vec3::new(0.0, 0.9, 0.0);
-    for chain in crate::scene::KINEMATIC_CHAINS {
-        for w in chain.windows(2) {
-            rest[w[1]] = rest[w[0]] + 0.2 * Vec3::from_array(crate::features::RAW_OFFSETS[w[1]]);
-        }
-    }
-    let joints = (0..frames)
-        .flat_map(|t| {
-            let phase = t as f32 * 0.4;
-            rest.iter()
-                .enumerate()
-                .map(|(j, p)| {
-                    let swing = if [4, 7, 10].contains(&j) {
-                        0.05 * phase.sin()
-                    } else {
-                        0.0
-                    };
-                    *p + Vec3::new(x, 0.0, t as f32 / 30.0 + swing)
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    Person {
-        name: name.into(),
-        num_joints: 22,
-        joints,
-        rotations: None,
-    }
+    super::bench::synthetic_walk(name, frames, 30.0, x)
 }
 
 fn scene(persons: Vec<Person>) -> Scene {

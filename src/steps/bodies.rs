@@ -2,7 +2,7 @@
 //! replaced by its `dno` node's refined motion. What the evaluation and the plots read.
 //!
 //! - Inputs: `scene` — the [`Scene`] the `dno` nodes refined; `refined` — gathers the
-//!   [`RefinedPerson`]s of the `dno` nodes.
+//!   [`RefinedPersons`] of the last `dno` node of the chain.
 //! - Output: [`Scene`] (22-joint persons; a person without a refined motion keeps its input and a
 //!   warning is logged).
 //! - Params: none.
@@ -12,7 +12,7 @@
 //! Versions: 1 — first version.
 
 use super::sdf::NoParams;
-use crate::dno::RefinedPerson;
+use crate::dno::RefinedPersons;
 use crate::dno::assemble::refined_scene;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::scene::Scene;
@@ -30,17 +30,14 @@ impl Step for Bodies {
     fn slots() -> Vec<Slot> {
         vec![
             Slot::value::<Scene>("scene"),
-            Slot::many::<RefinedPerson>("refined"),
+            Slot::value::<RefinedPersons>("refined"),
         ]
     }
 
     fn run(ctx: &Ctx, _: &NoParams, inputs: &Inputs) -> Result<Scene, StepError> {
         let scene = inputs.value::<Scene>("scene")?;
-        let refined: Vec<&RefinedPerson> = inputs
-            .many::<RefinedPerson>("refined")?
-            .into_iter()
-            .map(|(_, r)| r)
-            .collect();
+        let refined = inputs.value::<RefinedPersons>("refined")?;
+        let refined: Vec<_> = refined.persons.iter().collect();
         let (out, notes) = refined_scene(scene, &refined);
         for n in notes {
             tracing::warn!(node = ctx.node, "{n}");

@@ -5,11 +5,12 @@
 //!
 //! - Inputs: `scene` — the Stage 0-cleaned [`Scene`]; `contacts` (optional) — [`ContactPhases`];
 //!   `grasps` (optional) — the Stage 1 [`Grasps`] (wrist targets in the object frame);
-//!   `previous` (optional, many) — earlier persons' [`RefinedPerson`]s; `sdf` (optional) — the
+//!   `previous` (optional) — the previous `dno` node's [`RefinedPersons`]; `sdf` (optional) — the
 //!   object's [`SdfGrid`] for `col-object`; `prior` + `stats` (optional files) — a user prior's
 //!   `.mpw` weights and `stats.json` (default: the committed prior, embedded).
-//! - Output: [`RefinedPerson`] (refined `T × 22` joints at the scene's rate, per-window per-step
-//!   objective records, notes).
+//! - Output: [`RefinedPersons`]: the previous persons and this node's [`RefinedPerson`] (refined
+//!   `T × 22` joints at the scene's rate, per-window per-step objective records, notes). With
+//!   `skip-missing = true` a person index the scene lacks passes the previous persons through.
 //! - Params: [`DnoParams`] (`person`, `mode` = `prior` | `direct`, window 120 / overlap 20,
 //!   K = 10, 500 Adam steps at 5e-2, warm-up 50, cosine decay, …, one `{ weight, on }` per term).
 //! - Key parts: params, upstream digests, the prior (embedded or files), derived seed,
@@ -20,7 +21,9 @@
 //! Versions: 1 — first version.
 
 use crate::dno::optimise::StepLog;
-use crate::dno::{DnoParams, PersonJob, PriorParts, RefinedPerson, load_prior, refine_person};
+use crate::dno::{
+    DnoParams, PersonJob, PriorParts, RefinedPerson, RefinedPersons, load_prior, refine_person,
+};
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
@@ -37,14 +40,14 @@ impl Step for Dno {
     const VERSION: u32 = 1;
     const USES_SEED: bool = true;
     type Params = DnoParams;
-    type Output = RefinedPerson;
+    type Output = RefinedPersons;
 
     fn slots() -> Vec<Slot> {
         vec![
             Slot::value::<Scene>("scene"),
             Slot::value::<ContactPhases>("contacts").optional(),
             Slot::value::<Grasps>("grasps").optional(),
-            Slot::many::<RefinedPerson>("previous").optional(),
+            Slot::value::<RefinedPersons>("previous").optional(),
             Slot::value::<SdfGrid>("sdf").optional(),
             Slot::file("prior").optional(),
             Slot::file("stats").optional(),
@@ -62,14 +65,24 @@ impl Step for Dno {
         p.check()
     }
 
-    fn run(ctx: &Ctx, p: &DnoParams, inputs: &Inputs) -> Result<RefinedPerson, StepError> {
+    fn run(ctx: &Ctx, p: &DnoParams, inputs: &Inputs) -> Result<RefinedPersons, StepError> {
         let scene = inputs.value::<Scene>("scene")?;
-        let previous: Vec<&RefinedPerson> = inputs
-            .many::<RefinedPerson>("previous")?
-            .into_iter()
-            .map(|(_, r)| r)
-            .collect();
-        let prior = match p.mode {
+        let mut out = inputs
+            .optional::<RefinedPersons>("previous")?
+            .cloned()
+            .unwrap_or_default();
+        if p.skip_missing && p.person >= scene.persons.len() {
+            out.notes.push(format!(
+                "{}: the scene has {} persons, no person {} to refine",
+                ctx.node,
+                scene.persons.len(),
+                p.person
+            ));
+            out.last_is_new = false;
+            return Ok(out);
+        }
+        let previous: Vec<&RefinedPerson> = out.persons.iter().collect();
+        let prior = match p.effective().mode {
             crate::dno::Mode::Prior => Some(prior_of(inputs)?),
             crate::dno::Mode::Direct => None,
         };
@@ -87,13 +100,23 @@ impl Step for Dno {
             crate::dno::windows::starts((frames + 1).max(p.window + 1), p.window, p.overlap).len();
         let bar = ctx.progress((windows * p.steps) as u64, &format!("person {}", p.person));
         let tick = || bar.inc(1);
-        let out = refine_person(&job, p, ctx.seed, &tick).map_err(StepError::bad_input);
+        let refined = refine_person(&job, p, ctx.seed, &tick).map_err(StepError::bad_input);
         bar.finish_and_clear();
-        out
+        out.persons.retain(|r| r.person != p.person);
+        out.persons.push(refined?);
+        out.last_is_new = true;
+        Ok(out)
     }
 
-    fn export(r: &RefinedPerson, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
+    fn export(all: &RefinedPersons, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
         let mut out = Vec::new();
+        let Some(r) = all.persons.last().filter(|_| all.last_is_new) else {
+            let path = dir.join("skipped.json");
+            let json = serde_json::to_string_pretty(&all.notes).map_err(StepError::internal)?;
+            crate::io::fsutil::write_atomic(&path, format!("{json}\n").as_bytes())
+                .map_err(StepError::internal)?;
+            return Ok(vec![path]);
+        };
         let path = dir.join("joints.npy");
         let flat: Vec<f32> = r.joints.iter().flat_map(|v| v.to_array()).collect();
         crate::io::npy::write_npy_f32(&path, &[r.frames, 22, 3], &flat)
@@ -116,6 +139,7 @@ impl Step for Dno {
             "windows": r.windows.iter().map(|w| w.start).collect::<Vec<_>>(),
             "final": r.windows.iter().filter_map(|w| w.steps.last().map(|s| s.terms)).collect::<Vec<_>>(),
             "notes": r.notes,
+            "chain_notes": all.notes,
         });
         let json = serde_json::to_string_pretty(&summary).map_err(StepError::internal)?;
         write("summary.json", &format!("{json}\n"), &mut out)?;
