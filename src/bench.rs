@@ -235,8 +235,9 @@ fn keys(args: &BenchArgs) -> anyhow::Result<BenchResult> {
 }
 
 fn hand(args: &BenchArgs) -> anyhow::Result<BenchResult> {
-    use crate::hand::asset::{HandAsset, Side};
-    let asset = HandAsset::builtin(Side::Right)?;
+    use crate::hand::asset::HandAsset;
+    use crate::scene::Hand;
+    let asset = HandAsset::builtin(Hand::Right)?;
     let iters = 200 * args.runs.max(1);
     let full = crate::hand::grad::bench_vjp(&asset, iters);
     let sparse = crate::hand::grad::bench_vjp_sparse(&asset, iters);

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 
 use crate::grasp::Grasps;
-use crate::hand::{HandAsset, Side};
+use crate::hand::HandAsset;
 use crate::metrics::hand::hand_mesh;
-use crate::motion::contact::Hand;
 use crate::plot::shaded::{GraspPanel, render_grasp_sheet};
+use crate::scene::Hand;
 use crate::scene::Mesh;
 
 /// What to draw.
@@ -46,8 +46,8 @@ pub fn plot_grasps(p: &GraspPlot<'_>) -> anyhow::Result<()> {
         );
     }
     let assets = [
-        HandAsset::builtin(Side::Left)?,
-        HandAsset::builtin(Side::Right)?,
+        HandAsset::builtin(Hand::Left)?,
+        HandAsset::builtin(Hand::Right)?,
     ];
     let mut rows: Vec<(String, usize, Mesh)> = Vec::new();
     let mut objects: Vec<Mesh> = Vec::new();

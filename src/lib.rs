@@ -7,7 +7,8 @@
 //! - [`metrics`], [`motion`]: motion algorithms and the evaluation metrics.
 //! - [`geom`]: geometry (interpolation, meshes).
 //! - [`io`]: readers and writers of the scene formats.
-//! - [`scene`]: the data model.
+//! - [`scene`]: the data model and the shared body vocabulary (the skeleton table, [`scene::Hand`],
+//!   frame ranges and contact phases).
 
 pub mod assets;
 pub mod assets_prior;

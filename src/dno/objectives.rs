@@ -17,26 +17,52 @@
 //! | `em` | `Σ_j w_j ‖a_j‖²`, `a` the central second difference (m/s²) |
 
 use crate::geom::sdf::SdfGrid;
-use crate::scene::Pose;
+use crate::scene::{
+    HEAD, LEFT_ANKLE, LEFT_COLLAR, LEFT_FOOT, LEFT_HIP, LEFT_KNEE, LEFT_SHOULDER, NECK,
+    NUM_BODY_JOINTS, Pose, RIGHT_ANKLE, RIGHT_COLLAR, RIGHT_FOOT, RIGHT_HIP, RIGHT_KNEE,
+    RIGHT_SHOULDER, WRISTS,
+};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 /// Joints per body.
-pub const J: usize = 22;
+pub const J: usize = NUM_BODY_JOINTS;
 /// Foot joints: left ankle, left toe, right ankle, right toe.
-pub const FEET: [usize; 4] = [7, 10, 8, 11];
-/// Wrist joints, `[left, right]`.
-pub const WRISTS: [usize; 2] = [20, 21];
+pub const FEET: [usize; 4] = [LEFT_ANKLE, LEFT_FOOT, RIGHT_ANKLE, RIGHT_FOOT];
 /// Self edges of the interaction graph connect these joints pairwise: hips, knees, shoulders.
-pub const SELF_EDGE_JOINTS: [usize; 6] = [1, 2, 4, 5, 16, 17];
+pub const SELF_EDGE_JOINTS: [usize; 6] = [
+    LEFT_HIP,
+    RIGHT_HIP,
+    LEFT_KNEE,
+    RIGHT_KNEE,
+    LEFT_SHOULDER,
+    RIGHT_SHOULDER,
+];
 /// Cross edges connect these joints of two persons: hips, shoulders, neck, head.
-pub const CROSS_EDGE_JOINTS: [usize; 6] = [1, 2, 16, 17, 12, 15];
+pub const CROSS_EDGE_JOINTS: [usize; 6] = [
+    LEFT_HIP,
+    RIGHT_HIP,
+    LEFT_SHOULDER,
+    RIGHT_SHOULDER,
+    NECK,
+    HEAD,
+];
 /// Person–person collision spheres: collars and shoulders 5 cm, head 10 cm.
-pub const PERSON_SPHERES: [(usize, f32); 5] =
-    [(13, 0.05), (14, 0.05), (16, 0.05), (17, 0.05), (15, 0.10)];
+pub const PERSON_SPHERES: [(usize, f32); 5] = [
+    (LEFT_COLLAR, 0.05),
+    (RIGHT_COLLAR, 0.05),
+    (LEFT_SHOULDER, 0.05),
+    (RIGHT_SHOULDER, 0.05),
+    (HEAD, 0.10),
+];
 /// Person–object collision spheres: head 10 cm, knees 6 cm, shoulders 4 cm.
-pub const OBJECT_SPHERES: [(usize, f32); 5] =
-    [(15, 0.10), (4, 0.06), (5, 0.06), (16, 0.04), (17, 0.04)];
+pub const OBJECT_SPHERES: [(usize, f32); 5] = [
+    (HEAD, 0.10),
+    (LEFT_KNEE, 0.06),
+    (RIGHT_KNEE, 0.06),
+    (LEFT_SHOULDER, 0.04),
+    (RIGHT_SHOULDER, 0.04),
+];
 
 /// Depth of each joint in the kinematic tree (pelvis 0), for the energy weights.
 const DEPTH: [u8; J] = [

@@ -6,8 +6,9 @@ use super::objectives::{J, Other, Targets};
 use super::windows::resample;
 use crate::geom::sdf::SdfGrid;
 use crate::grasp::Grasps;
-use crate::motion::contact::{ContactPhases, Hand};
 use crate::motion::resample::resample_len;
+use crate::scene::Hand;
+use crate::scene::phases::ContactPhases;
 use crate::scene::{ObjectTrack, Pose, Scene};
 use glam::Vec3;
 

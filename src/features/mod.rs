@@ -38,6 +38,11 @@ mod tests;
 
 use std::ops::Range;
 
+use crate::scene::{
+    LEFT_ANKLE, LEFT_FOOT, LEFT_HIP, LEFT_SHOULDER, RIGHT_ANKLE, RIGHT_FOOT, RIGHT_HIP,
+    RIGHT_SHOULDER,
+};
+
 pub use humanml::{
     Canonical, FeatureConfig, FeatureError, Features, to_features, to_features_with,
 };
@@ -105,6 +110,6 @@ pub const RAW_OFFSETS: [[f32; 3]; NUM_JOINTS] = [
 ];
 
 /// Face joints: right hip, left hip, right shoulder, left shoulder (SPEC §1 `[2,1,17,16]`).
-pub const FACE_JOINTS: [usize; 4] = [2, 1, 17, 16];
+pub const FACE_JOINTS: [usize; 4] = [RIGHT_HIP, LEFT_HIP, RIGHT_SHOULDER, LEFT_SHOULDER];
 /// Joints whose contacts are stored, in layout order: left ankle, left toe, right ankle, right toe.
-pub const CONTACT_JOINTS: [usize; 4] = [7, 10, 8, 11];
+pub const CONTACT_JOINTS: [usize; 4] = [LEFT_ANKLE, LEFT_FOOT, RIGHT_ANKLE, RIGHT_FOOT];

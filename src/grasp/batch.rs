@@ -43,9 +43,10 @@ use super::optimize::{CandidateCylinder, Problem, optimise, random_rotation_with
 use super::refine::{RefineParams, Refinement};
 use super::settle::{SettleParams, settle};
 use super::types::{GraspInit, PhaseGrasp};
-use crate::hand::{HandError, POSE_DIM, Side, forward};
-use crate::motion::contact::{FrameRange, Hand};
+use crate::hand::{HandError, POSE_DIM, forward};
 use crate::motion::cylinder::{Cylinders, distance_outside};
+use crate::scene::Hand;
+use crate::scene::phases::FrameRange;
 
 /// Where the cylinder init puts the wrist.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -151,8 +152,8 @@ pub fn even_indices(len: usize, n: usize) -> Vec<usize> {
 
 /// The base wrist rotation of the cylinder init: fingers along `axis` (unit, towards `p_lower`),
 /// palm normal on `palm` (made perpendicular to `axis`).
-pub fn aligned_rotation(side: Side, axis: Vec3, palm: Vec3) -> Mat3 {
-    let finger_sign = if side == Side::Right { -1.0 } else { 1.0 };
+pub fn aligned_rotation(side: Hand, axis: Vec3, palm: Vec3) -> Mat3 {
+    let finger_sign = if side == Hand::Right { -1.0 } else { 1.0 };
     let x = finger_sign * axis;
     let mut d = palm - axis * palm.dot(axis);
     if d.length_squared() < 1e-8 {

@@ -14,9 +14,10 @@ use super::types::{GraspInit, PhaseGrasp};
 use super::volume::SampleGrid;
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::hand::forward;
-use crate::motion::contact::{FrameRange, Hand};
 use crate::motion::cylinder::{CylinderFrame, Cylinders};
+use crate::scene::Hand;
 use crate::scene::Mesh;
+use crate::scene::phases::FrameRange;
 
 /// A baked object with a synthetic right forearm in contact.
 pub struct Setup {

@@ -14,8 +14,9 @@ use super::energy::*;
 use super::volume::{PenScratch, Primitive, SampleGrid, hand_primitives, penetration};
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::geom::shapes::centered_box;
-use crate::hand::{HandAsset, POSE_DIM, Side};
+use crate::hand::{HandAsset, POSE_DIM};
 use crate::motion::cylinder::{Segment, distance_outside};
+use crate::scene::Hand;
 
 /// A thin slab (30 × 6 × 24 cm), its SDF and 2000 surface samples.
 pub(super) struct Fixture {
@@ -28,7 +29,7 @@ pub(super) fn fixture() -> Fixture {
     let mesh = centered_box(Vec3::new(0.15, 0.03, 0.12));
     let sdf = SdfGrid::bake(&mesh, &SdfParams::default()).unwrap();
     let samples = super::setup::surface_grid(&mesh, 2000, 7);
-    let hand = HandModel::new(HandAsset::builtin(Side::Right).unwrap());
+    let hand = HandModel::new(HandAsset::builtin(Hand::Right).unwrap());
     Fixture { hand, sdf, samples }
 }
 
@@ -224,7 +225,7 @@ fn the_volume_covers_the_heel_of_the_palm() {
     // primitive there (E_pen = 0); the heel keypoints close most of that gap. Of the rest
     // mesh's points at least 5 mm deep in the heel slab x ∈ [−3.1, −1.3] cm (3 mm grid), the
     // volume without them held none from x = −2.8 cm on; with them more than half.
-    let asset = HandAsset::builtin(Side::Right).unwrap();
+    let asset = HandAsset::builtin(Hand::Right).unwrap();
     let prims = hand_primitives(&asset);
     let centers: Vec<Vec3> = asset
         .keypoints
@@ -267,7 +268,7 @@ fn the_volume_covers_the_heel_of_the_palm() {
 
 #[test]
 fn the_volume_has_28_spheres_and_4_capsules_per_finger() {
-    let asset = HandAsset::builtin(Side::Right).unwrap();
+    let asset = HandAsset::builtin(Hand::Right).unwrap();
     let prims = hand_primitives(&asset);
     let spheres = prims
         .iter()

@@ -245,7 +245,8 @@ mod tests {
     use crate::geom::sdf::{SdfGrid, SdfParams};
     use crate::geom::shapes::centered_box;
     use crate::grasp::setup::surface_grid;
-    use crate::hand::{Side, forward};
+    use crate::hand::forward;
+    use crate::scene::Hand;
 
     /// A right hand palm down, `gap` above a 30 × 6 × 24 cm slab, fingers at the prior mean.
     fn setup(
@@ -256,7 +257,7 @@ mod tests {
         crate::grasp::volume::SampleGrid,
         [f32; POSE_DIM],
     ) {
-        let asset = HandAsset::builtin(Side::Right).unwrap();
+        let asset = HandAsset::builtin(Hand::Right).unwrap();
         let slab = centered_box(Vec3::new(0.15, 0.03, 0.12));
         let sdf = SdfGrid::bake(&slab, &SdfParams::default()).unwrap();
         let samples = surface_grid(&slab, 1000, 3);

@@ -241,11 +241,11 @@ mod tests {
     use super::*;
     use crate::geom::sdf::SdfParams;
     use crate::geom::shapes::centered_box;
-    use crate::hand::Side;
+    use crate::scene::Hand;
 
     /// A right hand palm down, `gap` above a 30 × 6 × 24 cm slab, fingers at the prior mean.
     fn setup(gap: f32) -> (HandAsset, SdfGrid, [f32; POSE_DIM]) {
-        let asset = HandAsset::builtin(Side::Right).unwrap();
+        let asset = HandAsset::builtin(Hand::Right).unwrap();
         let slab = centered_box(Vec3::new(0.15, 0.03, 0.12));
         let sdf = SdfGrid::bake(
             &slab,

@@ -41,11 +41,12 @@ use super::volume::SampleGrid;
 use crate::geom::mesh_query::MeshQuery;
 use crate::geom::sdf::{SdfGrid, sample_surface};
 use crate::hand::{HandError, HandModels};
-use crate::motion::contact::{ContactPhases, Hand};
 use crate::motion::cylinder::{
     ArmCylinder, CylinderError, CylinderParams, Cylinders, phase_cylinders, repel,
 };
+use crate::scene::Hand;
 use crate::scene::Scene;
+use crate::scene::phases::ContactPhases;
 
 /// Parameters of the grasp optimisation (the `grasp` step's params).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

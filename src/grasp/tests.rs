@@ -9,8 +9,9 @@ use super::setup::{
 use super::{GraspInit, Grasps, NoteKind};
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::geom::shapes::centered_box;
-use crate::motion::contact::{ContactPhases, FrameRange, Hand, Interaction, Phase};
 use crate::motion::cylinder::Cylinders;
+use crate::scene::Hand;
+use crate::scene::phases::{ContactPhases, FrameRange, Interaction, Phase};
 use crate::scene::{Mesh, NUM_BODY_JOINTS, ObjectTrack, Person, Pose, Scene};
 
 /// Half extents of the test box (30 × 20 × 20 cm).

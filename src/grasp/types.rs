@@ -3,7 +3,8 @@
 //! `transitions` step, the hand metrics and the exporters (consumers).
 
 use crate::hand::POSE_DIM;
-use crate::motion::contact::{FrameRange, Hand};
+use crate::scene::Hand;
+use crate::scene::phases::FrameRange;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 

@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::{HandError, NUM_FINGER_JOINTS, NUM_JOINTS, PARENTS};
+use crate::scene::Hand;
 
 /// Current asset format version.
 ///
@@ -15,14 +16,6 @@ pub const FORMAT_VERSION: u32 = 1;
 
 /// The committed asset `assets/hand/right_hand.json`, embedded at compile time.
 pub const BUILTIN_RIGHT_JSON: &str = include_str!("../../assets/hand/right_hand.json");
-
-/// Which hand an asset describes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Side {
-    Right,
-    Left,
-}
 
 /// Anatomical limits of one finger joint. The rotation vector `θ_j` (3 of the 45 finger
 /// components of `h`, wrist-local axes) is projected onto `axes`: component `k` is
@@ -94,7 +87,7 @@ impl PosePrior {
 #[serde(deny_unknown_fields)]
 pub struct HandAsset {
     pub format_version: u32,
-    pub side: Side,
+    pub side: Hand,
     /// Provenance and licence note.
     pub source: String,
     /// Human-readable description of the frame.
@@ -325,10 +318,7 @@ impl HandAsset {
         let mp = |p: [f32; 3]| [-p[0], p[1], p[2]];
         let mr = |r: [f32; 3]| [r[0], -r[1], -r[2]];
         let mut out = self.clone();
-        out.side = match self.side {
-            Side::Right => Side::Left,
-            Side::Left => Side::Right,
-        };
+        out.side = self.side.other();
         out.frame = format!("mirror (x -> -x) of: {}", self.frame);
         out.joints = self.joints.iter().map(|&p| mp(p)).collect();
         out.tips = self.tips.iter().map(|&p| mp(p)).collect();
@@ -357,11 +347,11 @@ impl HandAsset {
 
     /// The committed right-hand asset, embedded in the binary, for `side` (the left hand is
     /// mirrored on the fly).
-    pub fn builtin(side: Side) -> Result<HandAsset, HandError> {
+    pub fn builtin(side: Hand) -> Result<HandAsset, HandError> {
         let right = Self::from_json(BUILTIN_RIGHT_JSON, Path::new("<builtin>/right_hand.json"))?;
         Ok(match side {
-            Side::Right => right,
-            Side::Left => right.mirror_left(),
+            Hand::Right => right,
+            Hand::Left => right.mirror_left(),
         })
     }
 
@@ -384,7 +374,7 @@ mod tests {
         let size = std::fs::metadata(HandAsset::default_path()).unwrap().len();
         assert!(size < 400_000, "{size} bytes");
         let a = right();
-        assert_eq!(a.side, Side::Right);
+        assert_eq!(a.side, Hand::Right);
         assert!(a.vertices.len() > 500 && a.faces.len() > 1000);
         assert_eq!(a.palm_vertices.len(), 100);
         assert_eq!(a.contact_vertices.len(), 80);
@@ -432,9 +422,9 @@ mod tests {
 
     #[test]
     fn builtin_matches_the_committed_file() {
-        assert_eq!(HandAsset::builtin(Side::Right).unwrap(), right());
+        assert_eq!(HandAsset::builtin(Hand::Right).unwrap(), right());
         assert_eq!(
-            HandAsset::builtin(Side::Left).unwrap(),
+            HandAsset::builtin(Hand::Left).unwrap(),
             right().mirror_left()
         );
     }
@@ -482,7 +472,7 @@ mod tests {
     fn mirroring_twice_is_the_identity() {
         let a = right();
         let l = a.mirror_left();
-        assert_eq!(l.side, Side::Left);
+        assert_eq!(l.side, Hand::Left);
         l.validate(Path::new("left")).unwrap();
         assert!(l.joints[4][0] > 0.05);
         let b = l.mirror_left();

@@ -18,8 +18,9 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use super::asset::{FORMAT_VERSION, HandAsset, JointLimit, Keypoint, PosePrior, Side};
+use super::asset::{FORMAT_VERSION, HandAsset, JointLimit, Keypoint, PosePrior};
 use super::{HandError, JOINT_NAMES, NUM_JOINTS, PARENTS};
+use crate::scene::Hand;
 
 /// Anatomical limits (flexion, abduction, twist) in radians per segment, relative to the
 /// MakeHuman rest pose: rows = finger MCP, PIP, DIP, then thumb CMC, MCP, IP.
@@ -275,7 +276,7 @@ pub fn derive_asset(raw: RawHand, meta: Provenance, path: &Path) -> Result<HandA
 
     let asset = HandAsset {
         format_version: FORMAT_VERSION,
-        side: Side::Right,
+        side: Hand::Right,
         source: meta.source,
         frame: "right hand, wrist-local metres: wrist at origin, fingers along -x, \
                 back of hand +y (palm faces -y), thumb side +z = x cross y"

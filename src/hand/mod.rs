@@ -46,7 +46,7 @@ pub mod model_file;
 
 use std::path::PathBuf;
 
-pub use asset::{HandAsset, JointLimit, Keypoint, PosePrior, Side};
+pub use asset::{HandAsset, JointLimit, Keypoint, PosePrior};
 pub use convert::convert_makehuman;
 pub use kinematics::{POSE_DIM, PosedHand, forward, mirror_pose};
 pub use model_file::{Builtin, HandModels, HandSource, ModelFile, ModelFormat};

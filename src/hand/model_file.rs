@@ -33,8 +33,9 @@ use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
 use super::derive::{Provenance, RawHand, derive_asset, sparse_weights};
-use super::{HandAsset, HandError, NUM_JOINTS, PARENTS, Side};
+use super::{HandAsset, HandError, NUM_JOINTS, PARENTS};
 use crate::io::npy::read_npz_f64;
+use crate::scene::Hand;
 
 /// A provider of the right-hand model (left hands are its mirror image).
 pub trait HandSource {
@@ -75,7 +76,7 @@ pub struct Builtin;
 
 impl HandSource for Builtin {
     fn right_hand(&self) -> Result<HandAsset, HandError> {
-        HandAsset::builtin(Side::Right)
+        HandAsset::builtin(Hand::Right)
     }
 }
 
@@ -88,7 +89,7 @@ pub struct ModelFile {
     pub format: ModelFormat,
     /// The hand a MANO file models (`MANO_LEFT` is a left hand); SMPL-X always gives its right
     /// hand, a mochi asset says its side itself.
-    pub side: Side,
+    pub side: Hand,
 }
 
 /// Formats of [`ModelFile`].
@@ -112,8 +113,8 @@ impl HandSource for ModelFile {
             ModelFormat::Smplx => load_smplx(&self.path)?,
         };
         Ok(match asset.side {
-            Side::Right => asset,
-            Side::Left => asset.mirror_left(),
+            Hand::Right => asset,
+            Hand::Left => asset.mirror_left(),
         })
     }
 }
@@ -214,7 +215,7 @@ fn read_model(path: &Path) -> Result<Model, HandError> {
 
 /// Loads a MANO `.npz` (see the module documentation) as a right-hand asset; `side` is the
 /// hand the file models (a left hand is mirrored).
-pub fn load_mano(path: &Path, side: Side) -> Result<HandAsset, HandError> {
+pub fn load_mano(path: &Path, side: Hand) -> Result<HandAsset, HandError> {
     let model = read_model(path)?;
     if model.joints.len() != NUM_JOINTS {
         return Err(HandError::invalid(
@@ -265,7 +266,7 @@ pub fn load_smplx(path: &Path) -> Result<HandAsset, HandError> {
         path,
         &model,
         &SMPLX_RIGHT_HAND,
-        Side::Right,
+        Hand::Right,
         "right hand of an SMPL-X model file (user-supplied; not redistributed)",
     )
 }
@@ -275,7 +276,7 @@ fn build(
     path: &Path,
     model: &Model,
     map: &[usize; NUM_JOINTS],
-    side: Side,
+    side: Hand,
     source: &str,
 ) -> Result<HandAsset, HandError> {
     let nj = model.joints.len();
@@ -334,7 +335,7 @@ fn build(
         ));
     }
     let frame = DMat3::from_cols(x, y, z).transpose();
-    let mirror = if side == Side::Left { -1.0 } else { 1.0 };
+    let mirror = if side == Hand::Left { -1.0 } else { 1.0 };
     let local = |p: DVec3| {
         let l = frame * (p - wrist);
         DVec3::new(l.x, mirror * l.y, l.z)
@@ -342,7 +343,7 @@ fn build(
     let pos: Vec<DVec3> = kept.iter().map(|&v| local(model.vertices[v])).collect();
     let joints: Vec<DVec3> = (0..NUM_JOINTS).map(|k| local(j(k))).collect();
     let mut faces = faces;
-    if side == Side::Left {
+    if side == Hand::Left {
         for f in &mut faces {
             f.swap(1, 2);
         }

@@ -8,7 +8,8 @@ use glam::{DMat3, DQuat, DVec3};
 use npyz::WriterBuilder;
 
 use super::{HandSource, ModelFile, ModelFormat, SMPLX_RIGHT_HAND, load_mano};
-use crate::hand::{HandAsset, NUM_JOINTS, PARENTS, Side, forward};
+use crate::hand::{HandAsset, NUM_JOINTS, PARENTS, forward};
+use crate::scene::Hand;
 
 /// An `.npz` array: name, shape, values (written as `f64`, or `i64` when `int`).
 struct Array {
@@ -175,7 +176,7 @@ fn mano_tree() -> Vec<f64> {
 }
 
 fn builtin() -> HandAsset {
-    HandAsset::builtin(Side::Right).expect("builtin")
+    HandAsset::builtin(Hand::Right).expect("builtin")
 }
 
 fn close(a: &[[f32; 3]], b: &[[f32; 3]], tol: f32) -> f32 {
@@ -196,7 +197,7 @@ fn a_mano_file_of_the_builtin_hand_gives_back_its_mesh_joints_and_weights() {
     let b = builtin();
     let map: [usize; NUM_JOINTS] = std::array::from_fn(|j| j);
     write_model(&path, &b, NUM_JOINTS, &map, &[], Some(&mano_tree()));
-    let a = load_mano(&path, Side::Right).expect("load");
+    let a = load_mano(&path, Hand::Right).expect("load");
     // The model frame is undone exactly (up to f32 rounding of the placed positions).
     close(&a.vertices, &b.vertices, 2e-5);
     close(&a.joints, &b.joints, 2e-5);
@@ -278,14 +279,14 @@ fn a_left_mano_file_mirrors_to_the_same_right_hand() {
         format: ModelFormat::Mano,
         side,
     };
-    let r = src(&right, Side::Right).right_hand().expect("right");
-    let l = src(&left, Side::Left).right_hand().expect("left");
-    assert_eq!(l.side, Side::Right);
+    let r = src(&right, Hand::Right).right_hand().expect("right");
+    let l = src(&left, Hand::Left).right_hand().expect("left");
+    assert_eq!(l.side, Hand::Right);
     close(&l.vertices, &r.vertices, 3e-5);
     close(&l.joints, &r.joints, 3e-5);
     assert_eq!(l.palm_vertices, r.palm_vertices);
-    let [lh, rh] = src(&left, Side::Left).hands().expect("hands");
-    assert_eq!((lh.side, rh.side), (Side::Left, Side::Right));
+    let [lh, rh] = src(&left, Hand::Left).hands().expect("hands");
+    assert_eq!((lh.side, rh.side), (Hand::Left, Hand::Right));
 }
 
 #[test]
@@ -306,7 +307,7 @@ fn the_right_hand_is_cut_out_of_an_smplx_file() {
     let a = ModelFile {
         path: path.clone(),
         format: ModelFormat::Smplx,
-        side: Side::Right,
+        side: Hand::Right,
     }
     .right_hand()
     .expect("smplx");
@@ -323,7 +324,7 @@ fn bad_model_files_name_the_array() {
     // A MANO loader given an SMPL-X-sized file.
     let smplx = dir.path().join("smplx.npz");
     write_model(&smplx, &b, 55, &SMPLX_RIGHT_HAND, &[], None);
-    let e = load_mano(&smplx, Side::Right).unwrap_err().to_string();
+    let e = load_mano(&smplx, Hand::Right).unwrap_err().to_string();
     assert!(e.contains("weights") && e.contains("55 joints"), "{e}");
     // Missing arrays.
     let empty = dir.path().join("empty.npz");
@@ -336,15 +337,15 @@ fn bad_model_files_name_the_array() {
             int: false,
         }],
     );
-    let e = load_mano(&empty, Side::Right).unwrap_err().to_string();
+    let e = load_mano(&empty, Hand::Right).unwrap_err().to_string();
     assert!(e.contains("`f`"), "{e}");
     // A foreign kinematic tree (every joint on the wrist); a file without one is accepted.
     let wrong = dir.path().join("wrong.npz");
     let mut kin = mano_tree();
     kin[1..NUM_JOINTS].fill(0.0);
     write_model(&wrong, &b, NUM_JOINTS, &map, &[], Some(&kin));
-    let e = load_mano(&wrong, Side::Right).unwrap_err().to_string();
+    let e = load_mano(&wrong, Hand::Right).unwrap_err().to_string();
     assert!(e.contains("kintree_table"), "{e}");
     write_model(&wrong, &b, NUM_JOINTS, &map, &[], None);
-    assert!(load_mano(&wrong, Side::Right).is_ok());
+    assert!(load_mano(&wrong, Hand::Right).is_ok());
 }

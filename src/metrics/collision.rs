@@ -16,7 +16,10 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::pose::{ShapeError, checked_frames, require_joint};
-use crate::scene::Person;
+use crate::scene::{
+    HEAD, LEFT_COLLAR, LEFT_SHOULDER, PELVIS, Person, RIGHT_COLLAR, RIGHT_SHOULDER, SPINE1, SPINE2,
+    SPINE3,
+};
 
 /// A collision sphere: centred on a joint, radius in metres.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,41 +34,41 @@ pub struct Sphere {
 /// (5 cm) and head (10 cm) (SPEC §6 `L_col`).
 pub const DEFAULT_SPHERES: [Sphere; 9] = [
     Sphere {
-        joint: 0,
+        joint: PELVIS,
         radius: 0.10,
-    }, // pelvis
+    },
     Sphere {
-        joint: 3,
+        joint: SPINE1,
         radius: 0.10,
-    }, // spine1
+    },
     Sphere {
-        joint: 6,
+        joint: SPINE2,
         radius: 0.10,
-    }, // spine2
+    },
     Sphere {
-        joint: 9,
+        joint: SPINE3,
         radius: 0.10,
-    }, // spine3
+    },
     Sphere {
-        joint: 13,
+        joint: LEFT_COLLAR,
         radius: 0.05,
-    }, // left_collar
+    },
     Sphere {
-        joint: 14,
+        joint: RIGHT_COLLAR,
         radius: 0.05,
-    }, // right_collar
+    },
     Sphere {
-        joint: 15,
+        joint: HEAD,
         radius: 0.10,
-    }, // head
+    },
     Sphere {
-        joint: 16,
+        joint: LEFT_SHOULDER,
         radius: 0.05,
-    }, // left_shoulder
+    },
     Sphere {
-        joint: 17,
+        joint: RIGHT_SHOULDER,
         radius: 0.05,
-    }, // right_shoulder
+    },
 ];
 
 /// Common frame count of `persons`, checking that every person has every sphere joint.

@@ -27,7 +27,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::pose::{ShapeError, require_joint};
-use crate::scene::{Person, WRISTS};
+use crate::scene::{ELBOWS, Person, WRISTS};
 
 /// Distance (m) from the wrist to the palm point along the forearm, for joint-only data.
 pub const PALM_OFFSET: f32 = 0.08;
@@ -35,8 +35,6 @@ pub const PALM_OFFSET: f32 = 0.08;
 pub const CONTACT_THRESHOLD: f32 = 0.06;
 /// Vertex-to-surface distance (m) below which a hand vertex covers the surface (CC).
 pub const COVERAGE_THRESHOLD: f32 = 0.005;
-/// Elbow joints (left, right).
-pub const ELBOWS: [usize; 2] = [18, 19];
 
 /// Contact classification counts and scores.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -34,7 +34,7 @@ use crate::geom::mesh_query::{MeshQuery, MeshQueryError};
 use crate::geom::sdf::sample_surface;
 use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, POSE_DIM, forward};
-use crate::motion::contact::Hand;
+use crate::scene::Hand;
 use crate::scene::Mesh;
 
 /// Default number of object surface samples for the penetration metric (SPEC §5: ~2000).

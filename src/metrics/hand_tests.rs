@@ -1,13 +1,14 @@
 use super::*;
 use crate::geom::shapes::{add_box, centered_box};
 use crate::grasp::{EnergyTerms, GraspInit};
-use crate::hand::{HandModels, Side};
-use crate::motion::contact::FrameRange;
+use crate::hand::HandModels;
+use crate::scene::Hand;
+use crate::scene::phases::FrameRange;
 
 const HALF: Vec3 = Vec3::new(0.15, 0.1, 0.1);
 
 fn right() -> HandAsset {
-    HandAsset::builtin(Side::Right).unwrap()
+    HandAsset::builtin(Hand::Right).unwrap()
 }
 
 /// Rest local `z` of the box's `+z` top edge under the hand: the rest (zero-pose) MakeHuman

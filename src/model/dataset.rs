@@ -36,19 +36,7 @@ use thiserror::Error;
 use super::clip_source::{PRIOR_FPS, list_source, read_clips, to_prior_rate};
 use crate::features::{FEATURE_DIM, Normalizer, NormalizerConfig, to_features};
 use crate::io::DataError;
-use crate::scene::{NUM_BODY_JOINTS, Person};
-
-/// Left/right joint pairs of the 22-joint skeleton (SPEC §1 order).
-pub const MIRROR_PAIRS: [(usize, usize); 8] = [
-    (1, 2),
-    (4, 5),
-    (7, 8),
-    (10, 11),
-    (13, 14),
-    (16, 17),
-    (18, 19),
-    (20, 21),
-];
+use crate::scene::{MIRROR_PAIRS, NUM_BODY_JOINTS, Person};
 
 /// Parameters of the data set (the `dataset` step's params).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -20,7 +20,10 @@
 
 use crate::geom::mesh_query::MeshQuery;
 use crate::motion::ik::two_bone;
-use crate::scene::{Mesh, NUM_BODY_JOINTS, ObjectTrack, Person, Pose, Scene};
+use crate::scene::{
+    Hand, LEFT_HIP, MIRROR_PAIRS, Mesh, NUM_BODY_JOINTS, ObjectTrack, PELVIS, Person, Pose,
+    RIGHT_HIP, Scene,
+};
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -112,22 +115,6 @@ pub enum ComposeError {
     },
 }
 
-const LEFT: usize = 0;
-const RIGHT: usize = 1;
-/// (shoulder, elbow, wrist) per hand.
-const ARMS: [[usize; 3]; 2] = [[16, 18, 20], [17, 19, 21]];
-/// Left/right joint pairs swapped by mirroring.
-const MIRROR_PAIRS: [(usize, usize); 8] = [
-    (1, 2),
-    (4, 5),
-    (7, 8),
-    (10, 11),
-    (13, 14),
-    (16, 17),
-    (18, 19),
-    (20, 21),
-];
-
 /// One carrier.
 struct Slot {
     clip: usize,
@@ -201,7 +188,7 @@ pub fn compose(
         .map(|s| place(&norm[s.clip], s, frames))
         .collect();
     let arm_len = |b: &[Vec3], h: usize| {
-        let [s, e, w] = ARMS[h];
+        let [s, e, w] = Hand::BOTH[h].arm_joints();
         (b[e] - b[s]).length() + (b[w] - b[e]).length()
     };
     // Object path: mean of the slot-predicted centres of the carriers in contact.
@@ -240,7 +227,7 @@ pub fn compose(
             let f = frame_of(body, tt);
             for (h, g) in s.grasp.iter().enumerate() {
                 let Some(g) = g else { continue };
-                let shoulder = f[ARMS[h][0]];
+                let shoulder = f[Hand::BOTH[h].shoulder_joint()];
                 let len = arm_len(&f, h);
                 pref = pref.min(shoulder.y - 0.78 * len - g.y);
                 let target = centre[t] + Vec3::new(g.x, 0.0, g.z);
@@ -285,7 +272,7 @@ pub fn compose(
                 }
                 labels[h][t] = s.contact.contains(&t);
                 let f = &mut body[t * NUM_BODY_JOINTS..(t + 1) * NUM_BODY_JOINTS];
-                let [js, je, jw] = ARMS[h];
+                let [js, je, jw] = Hand::BOTH[h].arm_joints();
                 let target = f[jw].lerp(poses[t].transform_point(g), w);
                 let (e, wr) = two_bone(f[js], f[je], f[jw], target);
                 f[je] = e;
@@ -374,9 +361,9 @@ fn layout_slots(
         ..(moving.end + margin).min(straight.end);
     let top = hi.y - 0.03;
     let mut jit = || (rng.unit() * 2.0 - 1.0) * p.grasp_jitter;
-    let side = |x_face: f32, z: f32, hand: usize, jz: f32| {
+    let side = |x_face: f32, z: f32, hand: Hand, jz: f32| {
         let mut g = [None, None];
-        g[hand] = Some(Vec3::new(x_face, top, z + jz));
+        g[hand.index()] = Some(Vec3::new(x_face, top, z + jz));
         g
     };
     let half = 0.5 * (hi.x - lo.x);
@@ -392,7 +379,7 @@ fn layout_slots(
                 clip: 0,
                 mirror: false,
                 offset: Vec3::new(lo.x - p.gap, 0.0, 0.0),
-                grasp: side(lo.x, 0.0, LEFT, jit()),
+                grasp: side(lo.x, 0.0, Hand::Left, jit()),
                 contact: contact.clone(),
                 shift: 0,
             },
@@ -400,7 +387,7 @@ fn layout_slots(
                 clip: 0,
                 mirror: true,
                 offset: Vec3::new(hi.x + p.gap, 0.0, 0.0),
-                grasp: side(hi.x, 0.0, RIGHT, jit()),
+                grasp: side(hi.x, 0.0, Hand::Right, jit()),
                 contact,
                 shift: 0,
             },
@@ -455,7 +442,7 @@ fn layout_slots(
                     clip: 0,
                     mirror: false,
                     offset: Vec3::new(lo.x - p.gap, 0.0, z),
-                    grasp: side(lo.x, z, LEFT, jit()),
+                    grasp: side(lo.x, z, Hand::Left, jit()),
                     contact: contact.clone(),
                     shift: 0,
                 });
@@ -465,7 +452,7 @@ fn layout_slots(
                     clip: 0,
                     mirror: true,
                     offset: Vec3::new(hi.x + p.gap, 0.0, z),
-                    grasp: side(hi.x, z, RIGHT, jit()),
+                    grasp: side(hi.x, z, Hand::Right, jit()),
                     contact: contact.clone(),
                     shift: 0,
                 });
@@ -503,7 +490,7 @@ fn layout_slots(
                     clip: 0,
                     mirror: false,
                     offset: Vec3::new(lo.x - p.gap, 0.0, 0.0),
-                    grasp: side(lo.x, 0.0, LEFT, jit()),
+                    grasp: side(lo.x, 0.0, Hand::Left, jit()),
                     contact: contact.start..t2,
                     shift: 0,
                 },
@@ -511,7 +498,7 @@ fn layout_slots(
                     clip: 1,
                     mirror: true,
                     offset: Vec3::new(hi.x + p.gap, 0.0, 0.0),
-                    grasp: side(hi.x, 0.0, RIGHT, jit()),
+                    grasp: side(hi.x, 0.0, Hand::Right, jit()),
                     contact: t1..frames,
                     shift,
                 },
@@ -528,7 +515,7 @@ fn moving_span(c: &Person, fps: f64, frames: usize) -> (Range<usize>, Range<usiz
     let (s, e) = raw_moving_span(c, fps, frames);
     let facing_ok: Vec<bool> = (0..n)
         .map(|t| {
-            let across = c.joint(t, 1) - c.joint(t, 2);
+            let across = c.joint(t, LEFT_HIP) - c.joint(t, RIGHT_HIP);
             let fwd = across.cross(Vec3::Y);
             let fwd = Vec3::new(fwd.x, 0.0, fwd.z).normalize_or_zero();
             fwd.z > 35f32.to_radians().cos()
@@ -563,7 +550,7 @@ fn moving_span(c: &Person, fps: f64, frames: usize) -> (Range<usize>, Range<usiz
 fn raw_moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
     let n = frames.min(c.frames());
     let speed = |t: usize| {
-        let d = c.joint(t + 1, 0) - c.joint(t, 0);
+        let d = c.joint(t + 1, PELVIS) - c.joint(t, PELVIS);
         (d.x * d.x + d.z * d.z).sqrt() * fps as f32
     };
     let moving: Vec<bool> = (0..n.saturating_sub(1)).map(|t| speed(t) > 0.2).collect();
@@ -576,7 +563,7 @@ fn raw_moving_span(c: &Person, fps: f64, frames: usize) -> (usize, usize) {
 /// slow lateral drift (the gait's sway is kept).
 fn normalize(c: &Person, fps: f64) -> Person {
     let t = c.frames();
-    let root: Vec<Vec3> = (0..t).map(|i| c.joint(i, 0)).collect();
+    let root: Vec<Vec3> = (0..t).map(|i| c.joint(i, PELVIS)).collect();
     let mut d = root[t - 1] - root[0];
     d.y = 0.0;
     let yaw = if d.length() > 0.3 {

@@ -2,6 +2,7 @@ use glam::{Quat, Vec3};
 use proptest::prelude::*;
 
 use super::*;
+use crate::scene::phases::PhaseLabel;
 use crate::scene::{Mesh, NUM_BODY_JOINTS, Pose};
 
 const FPS: f64 = 30.0;

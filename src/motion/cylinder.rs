@@ -33,7 +33,9 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geom::mesh_query::MeshQuery;
-use crate::motion::contact::{FrameRange, Hand, Phase, joint_in_object};
+use crate::motion::contact::joint_in_object;
+use crate::scene::Hand;
+use crate::scene::phases::{FrameRange, Phase};
 use crate::scene::{ObjectTrack, Person};
 
 /// Parameters of the arm cylinders (SPEC §5).

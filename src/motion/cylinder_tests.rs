@@ -4,7 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
-use crate::motion::contact::Interaction;
+use crate::scene::phases::Interaction;
 use crate::scene::{NUM_BODY_JOINTS, Pose};
 
 fn near(a: Vec3, b: Vec3) -> bool {

@@ -59,8 +59,11 @@ use thiserror::Error;
 use crate::geom::sdf::SdfGrid;
 use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, NUM_JOINTS, POSE_DIM, PosedHand, forward};
-use crate::motion::contact::{ContactPhases, Hand};
-use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, Scene};
+use crate::scene::phases::ContactPhases;
+use crate::scene::{
+    Hand, LEFT_HIP, LEFT_SHOULDER, NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, RIGHT_HIP,
+    RIGHT_SHOULDER, Scene,
+};
 
 /// Number of finger components of `h` (15 joints × 3).
 pub const FINGER_DIM: usize = 45;
@@ -242,7 +245,9 @@ pub fn smootherstep(x: f32) -> f32 {
 pub fn body_wrist_rotation(frame: &[Vec3], hand: Hand) -> Quat {
     let up = Vec3::Y;
     let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-    let left = flat((frame[1] - frame[2]) + (frame[16] - frame[17])).normalize_or(Vec3::X);
+    let left =
+        flat((frame[LEFT_HIP] - frame[RIGHT_HIP]) + (frame[LEFT_SHOULDER] - frame[RIGHT_SHOULDER]))
+            .normalize_or(Vec3::X);
     let facing = left.cross(up);
     let d = (frame[hand.wrist_joint()] - frame[hand.elbow_joint()]).normalize_or(-up);
     let raw = d.cross(left);

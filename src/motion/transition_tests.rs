@@ -2,8 +2,8 @@ use super::*;
 use crate::geom::sdf::SdfParams;
 use crate::geom::shapes::centered_box;
 use crate::grasp::{EnergyTerms, GraspInit};
-use crate::hand::{HandModels, Side};
-use crate::motion::contact::{FrameRange, Interaction, Phase};
+use crate::hand::HandModels;
+use crate::scene::phases::{FrameRange, Interaction, Phase};
 use crate::scene::{Mesh, ObjectTrack, Pose};
 
 /// The test object: a 30 × 20 × 20 cm box.
@@ -23,7 +23,7 @@ pub(crate) fn box_sdf() -> SdfGrid {
 }
 
 fn right() -> HandAsset {
-    HandAsset::builtin(Side::Right).unwrap()
+    HandAsset::builtin(Hand::Right).unwrap()
 }
 
 /// A right-hand pose (object frame) lying palm down on the box's top face, fingers flat along
@@ -255,7 +255,7 @@ fn free_hands_are_body_attached_with_rest_fingers() {
             assert!(got.dot(want).abs() > 1.0 - 1e-5, "frame {t}");
             let rest = match hand {
                 Hand::Right => mean.clone(),
-                Hand::Left => HandAsset::builtin(Side::Left).unwrap().prior.mean,
+                Hand::Left => HandAsset::builtin(Hand::Left).unwrap().prior.mean,
             };
             assert_eq!(&h[6..], rest.as_slice());
         }

@@ -20,9 +20,9 @@ use crate::dno::assemble::{Assembled, assemble, miss_summary};
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
-use crate::motion::contact::ContactPhases;
 use crate::motion::transition::TransitionParams;
 use crate::scene::Scene;
+use crate::scene::phases::ContactPhases;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

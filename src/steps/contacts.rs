@@ -12,8 +12,9 @@
 
 use crate::geom::mesh_query::MeshQuery;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::motion::contact::{ContactParams, ContactPhases, contact_phases};
+use crate::motion::contact::{ContactParams, contact_phases};
 use crate::scene::Scene;
+use crate::scene::phases::ContactPhases;
 use std::path::{Path, PathBuf};
 
 /// The `contacts` step.

@@ -27,8 +27,8 @@ use crate::dno::{
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
-use crate::motion::contact::ContactPhases;
 use crate::scene::Scene;
+use crate::scene::phases::ContactPhases;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

@@ -23,8 +23,8 @@ use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::grasp::setup::{GraspParams, grasp_scene};
 use crate::hand::HandModels;
-use crate::motion::contact::ContactPhases;
 use crate::scene::Scene;
+use crate::scene::phases::ContactPhases;
 use std::path::{Path, PathBuf};
 
 /// The `grasp` step.

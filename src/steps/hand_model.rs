@@ -19,7 +19,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::hand::{Builtin, HandModels, HandSource, ModelFile, ModelFormat, Side};
+use crate::hand::{Builtin, HandModels, HandSource, ModelFile, ModelFormat};
+use crate::scene::Hand;
 
 /// The `hand-model` step.
 pub struct HandModelStep;
@@ -33,18 +34,18 @@ pub struct HandModelParams {
     pub format: ModelFormat,
     /// The hand a MANO file models.
     #[serde(default = "right")]
-    pub side: Side,
+    pub side: Hand,
 }
 
-fn right() -> Side {
-    Side::Right
+fn right() -> Hand {
+    Hand::Right
 }
 
 impl Default for HandModelParams {
     fn default() -> Self {
         Self {
             format: ModelFormat::Mochi,
-            side: Side::Right,
+            side: Hand::Right,
         }
     }
 }

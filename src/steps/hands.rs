@@ -18,8 +18,8 @@
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
-use crate::motion::contact::ContactPhases;
 use crate::motion::transition::{SceneHands, TransitionParams, scene_hands};
+use crate::scene::phases::ContactPhases;
 use crate::scene::{NUM_HAND_LAYOUT_JOINTS, Scene};
 use serde::Serialize;
 use std::path::{Path, PathBuf};

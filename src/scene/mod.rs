@@ -1,10 +1,14 @@
-//! The scene data model (SPEC §2): persons, an object trajectory and an object mesh.
+//! The scene data model (SPEC §2): persons, an object trajectory and an object mesh; the
+//! 22-joint skeleton table (SPEC §1: names, chains, named indices, left/right pairs) and [`Hand`].
+//! [`phases`] holds the contact phases the stages share.
 //!
 //! Conventions (SPEC §1): metres, seconds, radians; right-handed world, **y up**, ground y = 0.
 //! Arrays are stored row-major: `joints[t * num_joints + j]`.
 
 use glam::{Mat4, Quat, Vec3};
 use serde::{Deserialize, Serialize};
+
+pub mod phases;
 
 /// Number of body joints (the 22 SMPL joints in HumanML3D order).
 pub const NUM_BODY_JOINTS: usize = 22;
@@ -46,22 +50,116 @@ pub const KINEMATIC_CHAINS: [&[usize]; 5] = [
     &[9, 13, 16, 18, 20],
 ];
 
-/// Left foot joints (ankle, toe).
-pub const LEFT_FOOT: [usize; 2] = [7, 10];
-/// Right foot joints (ankle, toe).
-pub const RIGHT_FOOT: [usize; 2] = [8, 11];
-/// Ankle joints (left, right).
-pub const ANKLES: [usize; 2] = [7, 8];
-/// Toe ("foot") joints (left, right).
-pub const TOES: [usize; 2] = [10, 11];
-/// Wrist joints (left, right).
-pub const WRISTS: [usize; 2] = [20, 21];
-/// Head joint.
+/// Joint indices by name (HumanML3D order, the names of [`JOINT_NAMES`]).
+pub const PELVIS: usize = 0;
+pub const LEFT_HIP: usize = 1;
+pub const RIGHT_HIP: usize = 2;
+pub const SPINE1: usize = 3;
+pub const LEFT_KNEE: usize = 4;
+pub const RIGHT_KNEE: usize = 5;
+pub const SPINE2: usize = 6;
+pub const LEFT_ANKLE: usize = 7;
+pub const RIGHT_ANKLE: usize = 8;
+pub const SPINE3: usize = 9;
+/// The left toe joint (`left_foot`).
+pub const LEFT_FOOT: usize = 10;
+/// The right toe joint (`right_foot`).
+pub const RIGHT_FOOT: usize = 11;
+pub const NECK: usize = 12;
+pub const LEFT_COLLAR: usize = 13;
+pub const RIGHT_COLLAR: usize = 14;
 pub const HEAD: usize = 15;
+pub const LEFT_SHOULDER: usize = 16;
+pub const RIGHT_SHOULDER: usize = 17;
+pub const LEFT_ELBOW: usize = 18;
+pub const RIGHT_ELBOW: usize = 19;
+pub const LEFT_WRIST: usize = 20;
+pub const RIGHT_WRIST: usize = 21;
+
+/// Hip joints (left, right).
+pub const HIPS: [usize; 2] = [LEFT_HIP, RIGHT_HIP];
+/// Ankle joints (left, right).
+pub const ANKLES: [usize; 2] = [LEFT_ANKLE, RIGHT_ANKLE];
+/// Toe ("foot") joints (left, right).
+pub const TOES: [usize; 2] = [LEFT_FOOT, RIGHT_FOOT];
+/// Shoulder joints (left, right).
+pub const SHOULDERS: [usize; 2] = [LEFT_SHOULDER, RIGHT_SHOULDER];
+/// Elbow joints (left, right).
+pub const ELBOWS: [usize; 2] = [LEFT_ELBOW, RIGHT_ELBOW];
+/// Wrist joints (left, right).
+pub const WRISTS: [usize; 2] = [LEFT_WRIST, RIGHT_WRIST];
+
+/// Left/right joint pairs, swapped by a left–right mirror.
+pub const MIRROR_PAIRS: [(usize, usize); 8] = [
+    (LEFT_HIP, RIGHT_HIP),
+    (LEFT_KNEE, RIGHT_KNEE),
+    (LEFT_ANKLE, RIGHT_ANKLE),
+    (LEFT_FOOT, RIGHT_FOOT),
+    (LEFT_COLLAR, RIGHT_COLLAR),
+    (LEFT_SHOULDER, RIGHT_SHOULDER),
+    (LEFT_ELBOW, RIGHT_ELBOW),
+    (LEFT_WRIST, RIGHT_WRIST),
+];
 
 /// Index of a joint by its HumanML3D name.
 pub fn joint_index(name: &str) -> Option<usize> {
     JOINT_NAMES.iter().position(|n| *n == name)
+}
+
+/// A hand (or body side). Serialised as `"left"` / `"right"`; left first wherever hands are
+/// listed or indexed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hand {
+    /// The left hand (wrist joint 20, elbow 18, shoulder 16).
+    Left,
+    /// The right hand (wrist joint 21, elbow 19, shoulder 17).
+    Right,
+}
+
+impl Hand {
+    /// Both hands, in index order.
+    pub const BOTH: [Hand; 2] = [Hand::Left, Hand::Right];
+
+    /// 0 for the left hand, 1 for the right.
+    pub fn index(self) -> usize {
+        match self {
+            Hand::Left => 0,
+            Hand::Right => 1,
+        }
+    }
+
+    /// The other hand.
+    pub fn other(self) -> Hand {
+        match self {
+            Hand::Left => Hand::Right,
+            Hand::Right => Hand::Left,
+        }
+    }
+
+    /// The wrist joint index.
+    pub fn wrist_joint(self) -> usize {
+        WRISTS[self.index()]
+    }
+
+    /// The elbow joint index.
+    pub fn elbow_joint(self) -> usize {
+        ELBOWS[self.index()]
+    }
+
+    /// The shoulder joint index.
+    pub fn shoulder_joint(self) -> usize {
+        SHOULDERS[self.index()]
+    }
+
+    /// The arm's joints: shoulder, elbow, wrist.
+    pub fn arm_joints(self) -> [usize; 3] {
+        [
+            self.shoulder_joint(),
+            self.elbow_joint(),
+            self.wrist_joint(),
+        ]
+    }
 }
 
 /// Local joint rotations of a person, when the input carried them.
@@ -187,5 +285,62 @@ impl Scene {
     /// Number of frames (of the object trajectory, which every person matches).
     pub fn frames(&self) -> usize {
         self.object.poses.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn named_joints_match_the_name_table() {
+        let named = [
+            (PELVIS, "pelvis"),
+            (LEFT_HIP, "left_hip"),
+            (RIGHT_HIP, "right_hip"),
+            (SPINE1, "spine1"),
+            (LEFT_KNEE, "left_knee"),
+            (RIGHT_KNEE, "right_knee"),
+            (SPINE2, "spine2"),
+            (LEFT_ANKLE, "left_ankle"),
+            (RIGHT_ANKLE, "right_ankle"),
+            (SPINE3, "spine3"),
+            (LEFT_FOOT, "left_foot"),
+            (RIGHT_FOOT, "right_foot"),
+            (NECK, "neck"),
+            (LEFT_COLLAR, "left_collar"),
+            (RIGHT_COLLAR, "right_collar"),
+            (HEAD, "head"),
+            (LEFT_SHOULDER, "left_shoulder"),
+            (RIGHT_SHOULDER, "right_shoulder"),
+            (LEFT_ELBOW, "left_elbow"),
+            (RIGHT_ELBOW, "right_elbow"),
+            (LEFT_WRIST, "left_wrist"),
+            (RIGHT_WRIST, "right_wrist"),
+        ];
+        for (j, name) in named {
+            assert_eq!(JOINT_NAMES[j], name);
+            assert_eq!(joint_index(name), Some(j));
+        }
+    }
+
+    #[test]
+    fn mirror_pairs_are_every_left_right_pair() {
+        let mut pairs: Vec<(usize, usize)> = JOINT_NAMES
+            .iter()
+            .enumerate()
+            .filter_map(|(l, n)| {
+                joint_index(&format!("right_{}", n.strip_prefix("left_")?)).map(|r| (l, r))
+            })
+            .collect();
+        pairs.sort();
+        assert_eq!(pairs, MIRROR_PAIRS.to_vec());
+        for h in Hand::BOTH {
+            let side = if h == Hand::Left { "left" } else { "right" };
+            assert_eq!(JOINT_NAMES[h.wrist_joint()], format!("{side}_wrist"));
+            assert_eq!(JOINT_NAMES[h.elbow_joint()], format!("{side}_elbow"));
+            assert_eq!(JOINT_NAMES[h.shoulder_joint()], format!("{side}_shoulder"));
+            assert_eq!(h.other().other(), h);
+        }
     }
 }
