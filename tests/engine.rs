@@ -2,6 +2,7 @@
 
 use mochi::cache::{Change, Store};
 use mochi::config::PipelineConfig;
+use mochi::graph::step::{ParamError, check_count};
 use mochi::graph::{self, Ctx, Inputs, Registry, RunOptions, Slot, Status, Step, StepError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,11 +61,8 @@ impl<const V: u32, const E: usize> Step for Len<V, E> {
     fn slots() -> Vec<Slot> {
         vec![Slot::value::<String>("text")]
     }
-    fn validate(p: &LenParams) -> Result<(), (String, String)> {
-        if p.factor == 0 {
-            return Err(("factor".into(), "must be positive".into()));
-        }
-        Ok(())
+    fn validate(p: &LenParams) -> Result<(), ParamError> {
+        check_count("factor", p.factor as usize, 1..=usize::MAX)
     }
     fn run(_: &Ctx, p: &LenParams, inputs: &Inputs) -> Result<u64, StepError> {
         Ok(inputs.value::<String>("text")?.len() as u64 * p.factor)
@@ -644,7 +642,7 @@ fn invalid_configs_name_file_and_key() {
         (
             "param validation",
             "[pipeline]\nname = \"x\"\n[files]\na = \"a.txt\"\n[steps.read]\ninputs = { src = \"files.a\" }\n[steps.len]\ninputs = { text = \"read\" }\nparams = { factor = 0 }\n",
-            "`steps.len.params.factor`: must be positive",
+            "`steps.len.params.factor`: 0 must be at least 1",
         ),
         (
             "missing input",

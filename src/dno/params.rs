@@ -1,6 +1,9 @@
 //! The parameters of Stage 2 (SPEC §6 defaults; every value a pipeline param, kebab-case).
 
 use super::objectives::{Shape, Weights};
+use crate::graph::step::{
+    ParamError, check_count, check_non_negative, check_positive, check_range,
+};
 use serde::{Deserialize, Serialize};
 
 /// What `z` is optimised through.
@@ -178,62 +181,24 @@ impl Default for DnoParams {
 }
 
 impl DnoParams {
-    /// Cross-field checks: `Err((key path, message))`.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let bad = |k: &str, m: String| Err((k.to_string(), m));
-        if !(self.fps.is_finite() && self.fps > 0.0) {
-            return bad("fps", format!("must be finite and > 0, got {}", self.fps));
-        }
-        if self.window < 8 {
-            return bad(
-                "window",
-                format!("must be at least 8 frames, got {}", self.window),
-            );
-        }
-        if self.overlap >= self.window {
-            return bad(
-                "overlap",
-                format!(
-                    "must be below the window ({}), got {}",
-                    self.window, self.overlap
-                ),
-            );
-        }
-        if self.ddim_steps == 0 {
-            return bad("ddim-steps", "must be at least 1".into());
-        }
-        if self.warmup > self.steps {
-            return bad("warmup", format!("must be at most steps ({})", self.steps));
-        }
-        let scalars = [
-            ("lr", self.lr),
-            ("direct-lr", self.direct_lr),
-            ("perturb", self.perturb),
-            ("decorrelate", self.decorrelate),
-            ("sigma", self.sigma),
-            ("root-relative-distance", self.root_relative_distance),
-            ("foot-height", self.foot_height),
-            ("fs-speed", self.fs_speed),
-            ("late-start", self.late_start),
-        ];
-        for (k, v) in scalars {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(k, format!("must be finite and >= 0, got {v}"));
-            }
-        }
-        if self.late_start > 1.0 {
-            return bad(
-                "late-start",
-                format!("must be in [0, 1], got {}", self.late_start),
-            );
-        }
+    /// Cross-field checks, naming the key path.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("fps", self.fps)?;
+        check_count("window", self.window, 8..=usize::MAX)?;
+        check_count("overlap", self.overlap, 0..=self.window.saturating_sub(1))?;
+        check_count("ddim-steps", self.ddim_steps, 1..=usize::MAX)?;
+        check_count("warmup", self.warmup, 0..=self.steps)?;
+        check_non_negative("lr", self.lr)?;
+        check_non_negative("direct-lr", self.direct_lr)?;
+        check_non_negative("perturb", self.perturb)?;
+        check_non_negative("decorrelate", self.decorrelate)?;
+        check_non_negative("sigma", self.sigma)?;
+        check_non_negative("root-relative-distance", self.root_relative_distance)?;
+        check_non_negative("foot-height", self.foot_height)?;
+        check_non_negative("fs-speed", self.fs_speed)?;
+        check_range("late-start", self.late_start, 0.0..=1.0)?;
         for (k, t) in self.terms() {
-            if !(t.weight.is_finite() && t.weight >= 0.0) {
-                return bad(
-                    &format!("{k}.weight"),
-                    format!("must be finite and >= 0, got {}", t.weight),
-                );
-            }
+            check_non_negative("weight", t.weight).map_err(|e| e.under(k))?;
         }
         Ok(())
     }

@@ -213,8 +213,8 @@ pub trait Step: Send + Sync + 'static {
     /// The input slots.
     fn slots() -> Vec<Slot>;
 
-    /// Cross-field validation of parameters: `Err((key path within params, message))`.
-    fn validate(_params: &Self::Params) -> Result<(), (String, String)> {
+    /// Cross-field validation of parameters (see [`check_non_negative`] and its siblings).
+    fn validate(_params: &Self::Params) -> Result<(), ParamError> {
         Ok(())
     }
 
@@ -253,12 +253,121 @@ pub struct ParsedParams {
 }
 
 /// A parameter error: key path within the params table and message.
-#[derive(Debug)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{path}`: {message}")]
 pub struct ParamError {
     /// Dotted key path inside the step's `params`.
     pub path: String,
     /// What is wrong.
     pub message: String,
+}
+
+impl ParamError {
+    /// An error at `path`.
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The same error one table further in: the path becomes `prefix.path`.
+    pub fn under(self, prefix: &str) -> Self {
+        Self {
+            path: format!("{prefix}.{}", self.path),
+            ..self
+        }
+    }
+}
+
+/// `Ok` when `value` is finite, else an error at `key`.
+pub fn check_finite(key: &str, value: impl ParamValue) -> Result<(), ParamError> {
+    check(key, value, |v| v.is_finite(), "must be finite")
+}
+
+/// `Ok` when `value` is finite and ≥ 0, else an error at `key`.
+pub fn check_non_negative(key: &str, value: impl ParamValue) -> Result<(), ParamError> {
+    check(
+        key,
+        value,
+        |v| v.is_finite() && v >= 0.0,
+        "must be finite and ≥ 0",
+    )
+}
+
+/// `Ok` when `value` is finite and > 0, else an error at `key`.
+pub fn check_positive(key: &str, value: impl ParamValue) -> Result<(), ParamError> {
+    check(
+        key,
+        value,
+        |v| v.is_finite() && v > 0.0,
+        "must be finite and > 0",
+    )
+}
+
+/// `Ok` when `value` is finite and in `range` (written as in Rust, e.g. `0.0..=1.0`), else an
+/// error at `key` naming the range in interval notation.
+pub fn check_range(
+    key: &str,
+    value: impl ParamValue,
+    range: impl std::ops::RangeBounds<f64>,
+) -> Result<(), ParamError> {
+    use std::ops::Bound;
+    let lo = match range.start_bound() {
+        Bound::Included(a) => format!("[{a}"),
+        Bound::Excluded(a) => format!("({a}"),
+        Bound::Unbounded => "(-∞".to_string(),
+    };
+    let hi = match range.end_bound() {
+        Bound::Included(b) => format!("{b}]"),
+        Bound::Excluded(b) => format!("{b})"),
+        Bound::Unbounded => "∞)".to_string(),
+    };
+    let message = format!("must be in {lo}, {hi}");
+    check(
+        key,
+        value,
+        |v| v.is_finite() && range.contains(&v),
+        &message,
+    )
+}
+
+/// `Ok` when the count `value` is in `range`, else an error at `key`.
+pub fn check_count(
+    key: &str,
+    value: usize,
+    range: std::ops::RangeInclusive<usize>,
+) -> Result<(), ParamError> {
+    if range.contains(&value) {
+        Ok(())
+    } else if *range.end() == usize::MAX {
+        Err(ParamError::new(
+            key,
+            format!("{value} must be at least {}", range.start()),
+        ))
+    } else {
+        Err(ParamError::new(
+            key,
+            format!("{value} must be in {}..={}", range.start(), range.end()),
+        ))
+    }
+}
+
+/// A number a parameter check reads (`f32` or `f64`; shown as written in messages).
+pub trait ParamValue: Into<f64> + Copy + std::fmt::Display {}
+impl<T: Into<f64> + Copy + std::fmt::Display> ParamValue for T {}
+
+fn check(
+    key: &str,
+    value: impl ParamValue,
+    ok: impl Fn(f64) -> bool,
+    message: &str,
+) -> Result<(), ParamError> {
+    if ok(value.into()) {
+        Ok(())
+    } else {
+        Err(ParamError::new(key, format!("{value} {message}")))
+    }
 }
 
 /// A type-erased step.
@@ -348,7 +457,7 @@ impl<S: Step> DynStep for Typed<S> {
             path: e.path().to_string(),
             message: e.inner().to_string(),
         })?;
-        S::validate(&typed).map_err(|(path, message)| ParamError { path, message })?;
+        S::validate(&typed)?;
         let canonical = serde_json::to_value(&typed).map_err(|e| ParamError {
             path: ".".into(),
             message: format!("parameters cannot be encoded: {e}"),

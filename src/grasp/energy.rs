@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::types::EnergyTerms;
 use super::volume::{PenScratch, Primitive, SampleGrid, hand_primitives, penetration};
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::{ParamError, check_non_negative};
 use crate::hand::grad::{Cotangents, Tape, backward_all, limit_energy_grad, prior_energy_grad};
 use crate::hand::{HandAsset, HandError, POSE_DIM};
 use crate::motion::cylinder::Segment;
@@ -70,21 +71,14 @@ impl Default for EnergyWeights {
 }
 
 impl EnergyWeights {
-    /// Every weight finite and ≥ 0: `Err((key, message))` otherwise.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        for (k, v) in [
-            ("fc", self.fc),
-            ("dis", self.dis),
-            ("pen", self.pen),
-            ("prior", self.prior),
-            ("spen", self.spen),
-            ("joints", self.joints),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((k.into(), "must be finite and >= 0".into()));
-            }
-        }
-        Ok(())
+    /// Every weight finite and ≥ 0, else an error naming the key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_non_negative("fc", self.fc)?;
+        check_non_negative("dis", self.dis)?;
+        check_non_negative("pen", self.pen)?;
+        check_non_negative("prior", self.prior)?;
+        check_non_negative("spen", self.spen)?;
+        check_non_negative("joints", self.joints)
     }
 }
 

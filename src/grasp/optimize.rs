@@ -19,6 +19,8 @@
 //! **Cylinder.** `E_reg` uses the candidate's frame cylinder for the first half of the steps,
 //! then its [`lower_part`](crate::motion::cylinder::Segment::lower_part) from `w̄ − 0.02 m`.
 
+use std::ops::Bound;
+
 use glam::{Mat3, Quat, Vec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -27,6 +29,9 @@ use serde::{Deserialize, Serialize};
 use super::energy::{
     EnergyWeights, Evaluation, HandModel, N_CONTACTS, ObjectModel, Perturb, RegCylinder, Scratch,
     evaluate,
+};
+use crate::graph::step::{
+    ParamError, check_count, check_non_negative, check_positive, check_range,
 };
 use crate::hand::{HandError, POSE_DIM};
 
@@ -72,29 +77,20 @@ impl Default for AnnealParams {
 }
 
 impl AnnealParams {
-    /// `Err((key, message))` for unusable values.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let pos = |k: &str, v: f32| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err((k.to_string(), "must be finite and > 0".to_string()))
-            }
-        };
-        pos("step-size", self.step_size)?;
-        pos("step-decay", self.step_decay)?;
-        pos("temperature", self.temperature)?;
-        pos("temperature-decay", self.temperature_decay)?;
-        if !(self.mu > 0.0 && self.mu <= 1.0) {
-            return Err(("mu".into(), "must be in (0, 1]".into()));
-        }
-        if self.step_period == 0 || self.temperature_period == 0 {
-            return Err(("step-period".into(), "periods must be >= 1".into()));
-        }
-        if !(0.0..=1.0).contains(&self.switch_probability) {
-            return Err(("switch-probability".into(), "must be in [0, 1]".into()));
-        }
-        Ok(())
+    /// An error naming the key for unusable values.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("step-size", self.step_size)?;
+        check_positive("step-decay", self.step_decay)?;
+        check_positive("temperature", self.temperature)?;
+        check_positive("temperature-decay", self.temperature_decay)?;
+        check_range("mu", self.mu, (Bound::Excluded(0.0), Bound::Included(1.0)))?;
+        check_count("step-period", self.step_period, 1..=usize::MAX)?;
+        check_count(
+            "temperature-period",
+            self.temperature_period,
+            1..=usize::MAX,
+        )?;
+        check_range("switch-probability", self.switch_probability, 0.0..=1.0)
     }
 }
 
@@ -121,20 +117,11 @@ impl Default for PerturbParams {
 }
 
 impl PerturbParams {
-    /// `Err((key, message))` for unusable values.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        for (k, v) in [
-            ("rotation", self.rotation),
-            ("translation", self.translation),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((k.into(), "must be finite and >= 0".into()));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.fraction) {
-            return Err(("fraction".into(), "must be in [0, 1]".into()));
-        }
-        Ok(())
+    /// An error naming the key for unusable values.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_non_negative("rotation", self.rotation)?;
+        check_non_negative("translation", self.translation)?;
+        check_range("fraction", self.fraction, 0.0..=1.0)
     }
 }
 

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use super::energy::{
     EnergyWeights, HandModel, ObjectModel, Perturb, RegCylinder, Scratch, evaluate,
 };
+use crate::graph::step::{ParamError, check_count, check_non_negative};
 use crate::hand::grad::{Cotangents, Tape, backward_all};
 use crate::hand::{HandAsset, HandError, POSE_DIM};
 
@@ -53,23 +54,14 @@ impl Default for RefineParams {
 }
 
 impl RefineParams {
-    /// `Err((key, message))` for unusable values.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        for (k, v) in [
-            ("lr", self.lr),
-            ("w-cover", self.w_cover),
-            ("reach", self.reach),
-            ("w-inside", self.w_inside),
-            ("tolerance", self.tolerance),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((k.into(), "must be finite and >= 0".into()));
-            }
-        }
-        if self.steps > 100_000 {
-            return Err(("steps".into(), "must be at most 100000".into()));
-        }
-        Ok(())
+    /// An error naming the key for unusable values.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_non_negative("lr", self.lr)?;
+        check_non_negative("w-cover", self.w_cover)?;
+        check_non_negative("reach", self.reach)?;
+        check_non_negative("w-inside", self.w_inside)?;
+        check_non_negative("tolerance", self.tolerance)?;
+        check_count("steps", self.steps, 0..=100_000)
     }
 }
 

@@ -23,6 +23,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::{ParamError, check_non_negative, check_positive};
 use crate::hand::{HandAsset, HandError, POSE_DIM, forward};
 
 /// Most push-out moves (step 0).
@@ -63,23 +64,14 @@ impl Default for SettleParams {
 }
 
 impl SettleParams {
-    /// `Err((key, message))` for unusable values.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        for (k, v) in [
-            ("touch", self.touch),
-            ("tolerance", self.tolerance),
-            ("reach", self.reach),
-            ("push-depth", self.push_depth),
-            ("max-flex", self.max_flex),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((k.into(), "must be finite and >= 0".into()));
-            }
-        }
-        if !(self.flex_step.is_finite() && self.flex_step > 0.0) {
-            return Err(("flex-step".into(), "must be > 0".into()));
-        }
-        Ok(())
+    /// An error naming the key for unusable values.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_non_negative("touch", self.touch)?;
+        check_non_negative("tolerance", self.tolerance)?;
+        check_non_negative("reach", self.reach)?;
+        check_non_negative("push-depth", self.push_depth)?;
+        check_non_negative("max-flex", self.max_flex)?;
+        check_positive("flex-step", self.flex_step)
     }
 }
 

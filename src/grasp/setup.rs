@@ -40,6 +40,7 @@ use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
 use super::volume::SampleGrid;
 use crate::geom::mesh_query::MeshQuery;
 use crate::geom::sdf::{SdfGrid, sample_surface};
+use crate::graph::step::{ParamError, check_count, check_non_negative};
 use crate::hand::{HandError, HandModels};
 use crate::motion::cylinder::{
     ArmCylinder, CylinderError, CylinderParams, Cylinders, phase_cylinders, repel,
@@ -122,43 +123,25 @@ impl Default for GraspParams {
 }
 
 impl GraspParams {
-    /// `Err((key, message))` for unusable values.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let sub =
-            |p: &str, r: Result<(), (String, String)>| r.map_err(|(k, m)| (format!("{p}.{k}"), m));
-        if self.frames == 0 || self.perturbations == 0 {
-            return Err((
-                "frames".into(),
-                "frames and perturbations must be >= 1".into(),
-            ));
-        }
-        if !(self.orientation_deg.is_finite() && self.orientation_deg >= 0.0) {
-            return Err(("orientation-deg".into(), "must be finite and >= 0".into()));
-        }
-        if !(self.lambda_reg.is_finite() && self.lambda_reg >= 0.0) {
-            return Err(("lambda-reg".into(), "must be finite and >= 0".into()));
-        }
-        if !(self.reach_margin.is_finite() && self.reach_margin >= 0.0) {
-            return Err(("reach-margin".into(), "must be finite and >= 0".into()));
-        }
-        if !(self.inside_margin.is_finite() && self.inside_margin >= 0.0) {
-            return Err(("inside-margin".into(), "must be finite and >= 0".into()));
-        }
-        if !(self.hand_reach.is_finite() && self.hand_reach >= 0.0) {
-            return Err(("hand-reach".into(), "must be finite and >= 0".into()));
-        }
-        if self.samples == 0 {
-            return Err(("samples".into(), "must be >= 1".into()));
-        }
-        if !(1..=64).contains(&self.polish) {
-            return Err(("polish".into(), "must be between 1 and 64".into()));
-        }
-        sub("weights", self.weights.check())?;
-        sub("cylinder", self.cylinder.check())?;
-        sub("perturbation", self.perturbation.check())?;
-        sub("anneal", self.anneal.check())?;
-        sub("settle", self.settle.check())?;
-        sub("refine", self.refine.check())
+    /// An error naming the key path for unusable values.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_count("frames", self.frames, 1..=usize::MAX)?;
+        check_count("perturbations", self.perturbations, 1..=usize::MAX)?;
+        check_non_negative("orientation-deg", self.orientation_deg)?;
+        check_non_negative("lambda-reg", self.lambda_reg)?;
+        check_non_negative("reach-margin", self.reach_margin)?;
+        check_non_negative("inside-margin", self.inside_margin)?;
+        check_non_negative("hand-reach", self.hand_reach)?;
+        check_count("samples", self.samples, 1..=usize::MAX)?;
+        check_count("polish", self.polish, 1..=64)?;
+        self.weights.check().map_err(|e| e.under("weights"))?;
+        self.cylinder.check().map_err(|e| e.under("cylinder"))?;
+        self.perturbation
+            .check()
+            .map_err(|e| e.under("perturbation"))?;
+        self.anneal.check().map_err(|e| e.under("anneal"))?;
+        self.settle.check().map_err(|e| e.under("settle"))?;
+        self.refine.check().map_err(|e| e.under("refine"))
     }
 
     /// The schedule with `steps` applied.

@@ -35,6 +35,7 @@ use thiserror::Error;
 
 use super::clip_source::{PRIOR_FPS, list_source, read_clips, to_prior_rate};
 use crate::features::{FEATURE_DIM, Normalizer, NormalizerConfig, to_features};
+use crate::graph::step::{ParamError, check_count, check_range};
 use crate::io::DataError;
 use crate::scene::{MIRROR_PAIRS, NUM_BODY_JOINTS, Person};
 
@@ -95,25 +96,13 @@ impl Default for DatasetParams {
 }
 
 impl DatasetParams {
-    /// Check the parameters: `Err((key, message))`.
-    pub fn validate(&self) -> Result<(), (String, String)> {
-        let bad = |k: &str, m: &str| Err((k.to_string(), m.to_string()));
-        if self.window < 2 {
-            return bad("window", "must be at least 2 frames");
-        }
-        if self.stride == 0 {
-            return bad("stride", "must be at least 1 frame");
-        }
-        if self.length_step == 0 || self.length_step > self.window {
-            return bad("length-step", "must be in 1..=window");
-        }
-        if self.min_window == 0 || self.min_window > self.window {
-            return bad("min-window", "must be in 1..=window");
-        }
-        if !(0.0..1.0).contains(&self.held_out) {
-            return bad("held-out", "must be in [0, 1)");
-        }
-        Ok(())
+    /// Check the parameters, naming the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check_count("window", self.window, 2..=usize::MAX)?;
+        check_count("stride", self.stride, 1..=usize::MAX)?;
+        check_count("length-step", self.length_step, 1..=self.window)?;
+        check_count("min-window", self.min_window, 1..=self.window)?;
+        check_range("held-out", self.held_out, 0.0..1.0)
     }
 }
 
@@ -193,8 +182,8 @@ pub enum DatasetError {
     #[error(transparent)]
     Data(#[from] DataError),
     /// Bad parameters.
-    #[error("dataset parameter `{0}`: {1}")]
-    Params(String, String),
+    #[error("dataset parameter {0}")]
+    Params(ParamError),
     /// Nothing usable remained.
     #[error("no training windows: {0}")]
     Empty(String),
@@ -237,9 +226,7 @@ pub fn clip_windows(clip: usize, n: usize, p: &DatasetParams) -> Vec<Window> {
 
 /// Build the data set of the clips in `source` (see the module docs).
 pub fn build_dataset(source: &Path, params: &DatasetParams) -> Result<Dataset, DatasetError> {
-    params
-        .validate()
-        .map_err(|(k, m)| DatasetError::Params(k, m))?;
+    params.validate().map_err(DatasetError::Params)?;
     let refs = list_source(source)?;
     let converted = read_clips(&refs)
         .into_par_iter()
@@ -265,9 +252,7 @@ pub fn build_from_persons(
     persons: &[(String, Person)],
     params: &DatasetParams,
 ) -> Result<Dataset, DatasetError> {
-    params
-        .validate()
-        .map_err(|(k, m)| DatasetError::Params(k, m))?;
+    params.validate().map_err(DatasetError::Params)?;
     let converted = persons
         .iter()
         .map(|(name, person)| {

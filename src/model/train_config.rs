@@ -27,6 +27,9 @@ use serde::{Deserialize, Serialize};
 use super::dataset::DatasetParams;
 use super::prior::PriorConfig;
 use crate::config::{ConfigError, read_toml};
+use crate::graph::step::{
+    ParamError, check_count, check_non_negative, check_positive, check_range,
+};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
@@ -153,34 +156,19 @@ impl TrainParams {
         floor + (self.lr - floor) * 0.5 * (1.0 + (std::f64::consts::PI * u).cos())
     }
 
-    fn validate(&self) -> Result<(), (String, String)> {
-        let bad = |k: &str, m: &str| Err((format!("train.{k}"), m.to_string()));
-        if self.batch == 0 {
-            return bad("batch", "must be at least 1");
+    fn validate(&self) -> Result<(), ParamError> {
+        check_count("batch", self.batch, 1..=usize::MAX)?;
+        check_positive("lr", self.lr)?;
+        check_range("lr-final", self.lr_final, 0.0..=1.0)?;
+        check_count("steps", self.steps, 1..=usize::MAX)?;
+        check_non_negative("weight-decay", self.weight_decay)?;
+        if let Some(c) = self.grad_clip {
+            check_positive("grad-clip", c)?;
         }
-        if !(self.lr.is_finite() && self.lr > 0.0) {
-            return bad("lr", "must be finite and positive");
-        }
-        if !(0.0..=1.0).contains(&self.lr_final) {
-            return bad("lr-final", "must be in [0, 1]");
-        }
-        if self.steps == 0 {
-            return bad("steps", "must be at least 1");
-        }
-        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return bad("weight-decay", "must be finite and ≥ 0");
-        }
-        if self.grad_clip.is_some_and(|c| !(c.is_finite() && c > 0.0)) {
-            return bad("grad-clip", "must be finite and positive");
-        }
-        if !(0.0..1.0).contains(&self.ema_decay) {
-            return bad("ema-decay", "must be in [0, 1)");
-        }
-        if self.checkpoint_every == 0 {
-            return bad("checkpoint-every", "must be at least 1");
-        }
+        check_range("ema-decay", self.ema_decay, 0.0..1.0)?;
+        check_count("checkpoint-every", self.checkpoint_every, 1..=usize::MAX)?;
         if !matches!(self.backend.as_str(), "flex" | "wgpu") {
-            return bad("backend", "must be `flex` or `wgpu`");
+            return Err(ParamError::new("backend", "must be `flex` or `wgpu`"));
         }
         Ok(())
     }
@@ -203,7 +191,7 @@ impl TrainConfig {
     /// Read and validate a config file; errors name the file and the key.
     pub fn load(path: &Path) -> Result<TrainConfig, ConfigError> {
         let raw: RawConfig = read_toml(path)?;
-        let invalid = |(k, m): (String, String)| ConfigError::invalid(path, k, m);
+        let invalid = |e: ParamError| ConfigError::invalid(path, e.path, e.message);
         let mut model = match raw.model.preset.as_deref() {
             None | Some("small") => PriorConfig::small(),
             Some("mdm") => PriorConfig::mdm(),
@@ -221,20 +209,22 @@ impl TrainConfig {
         model.heads = m.heads.unwrap_or(model.heads);
         model.ff = m.ff.unwrap_or(model.ff);
         model.max_frames = m.max_frames.unwrap_or(model.max_frames);
-        validate_model(&model).map_err(invalid)?;
+        validate_model(&model).map_err(|e| invalid(e.under("model")))?;
         raw.dataset
             .validate()
-            .map_err(|(k, m)| invalid((format!("dataset.{k}"), m)))?;
+            .map_err(|e| invalid(e.under("dataset")))?;
         if raw.dataset.window > model.max_frames {
-            return Err(invalid((
-                "dataset.window".into(),
+            return Err(invalid(ParamError::new(
+                "dataset.window",
                 format!(
                     "{} frames is longer than the model's max-frames {}",
                     raw.dataset.window, model.max_frames
                 ),
             )));
         }
-        raw.train.validate().map_err(invalid)?;
+        raw.train
+            .validate()
+            .map_err(|e| invalid(e.under("train")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         Ok(TrainConfig {
             model,
@@ -245,28 +235,20 @@ impl TrainConfig {
     }
 }
 
-fn validate_model(m: &PriorConfig) -> Result<(), (String, String)> {
-    let bad = |k: &str, msg: String| Err((format!("model.{k}"), msg));
-    if m.layers == 0 {
-        return bad("layers", "must be at least 1".into());
-    }
+fn validate_model(m: &PriorConfig) -> Result<(), ParamError> {
+    check_count("layers", m.layers, 1..=usize::MAX)?;
     if m.d_model == 0 || !m.d_model.is_multiple_of(2) {
-        return bad(
+        return Err(ParamError::new(
             "d-model",
             format!("{} must be even and positive", m.d_model),
-        );
+        ));
     }
     if m.heads == 0 || !m.d_model.is_multiple_of(m.heads) {
-        return bad(
+        return Err(ParamError::new(
             "heads",
             format!("{} heads must divide d-model {}", m.heads, m.d_model),
-        );
+        ));
     }
-    if m.ff == 0 {
-        return bad("ff", "must be at least 1".into());
-    }
-    if m.max_frames < 2 {
-        return bad("max-frames", "must be at least 2".into());
-    }
-    Ok(())
+    check_count("ff", m.ff, 1..=usize::MAX)?;
+    check_count("max-frames", m.max_frames, 2..=usize::MAX)
 }

@@ -46,6 +46,7 @@ use glam::{DQuat, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::geom::mesh_query::MeshQuery;
+use crate::graph::step::{ParamError, check_non_negative, check_positive, check_range};
 use crate::scene::phases::{ContactPhases, FrameRange, Interaction, MovingSegment, Phase};
 use crate::scene::{Hand, ObjectTrack, Person};
 
@@ -109,36 +110,16 @@ impl Default for ContactParams {
 }
 
 impl ContactParams {
-    /// Range checks: `Err((key, message))` with the kebab-case key.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let positive = [
-            ("distance", self.distance),
-            ("window", self.window),
-            ("moving-speed", self.moving_speed),
-            ("moving-angular-speed", self.moving_angular_speed),
-        ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err((key.into(), format!("{v} must be positive")));
-            }
-        }
-        let non_negative = [
-            ("pre-phase", self.pre_phase),
-            ("post-phase", self.post_phase),
-            ("handover-overlap", self.handover_overlap),
-        ];
-        for (key, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((key.into(), format!("{v} must be ≥ 0")));
-            }
-        }
-        if !(self.joint_fraction.is_finite() && (0.0..=1.0).contains(&self.joint_fraction)) {
-            return Err((
-                "joint-fraction".into(),
-                format!("{} must be in [0, 1]", self.joint_fraction),
-            ));
-        }
-        Ok(())
+    /// Range checks, naming the kebab-case key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("distance", self.distance)?;
+        check_positive("window", self.window)?;
+        check_positive("moving-speed", self.moving_speed)?;
+        check_positive("moving-angular-speed", self.moving_angular_speed)?;
+        check_non_negative("pre-phase", self.pre_phase)?;
+        check_non_negative("post-phase", self.post_phase)?;
+        check_non_negative("handover-overlap", self.handover_overlap)?;
+        check_range("joint-fraction", self.joint_fraction, 0.0..=1.0)
     }
 
     /// The smoothing window in frames at `fps`: `max(1, round(window·fps))`.

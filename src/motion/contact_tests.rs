@@ -420,12 +420,12 @@ fn params_parse_kebab_case_and_reject_unknown_keys() {
         window: 0.0,
         ..ContactParams::default()
     };
-    assert_eq!(bad.check().unwrap_err().0, "window");
+    assert_eq!(bad.check().unwrap_err().path, "window");
     let bad = ContactParams {
         joint_fraction: 1.5,
         ..ContactParams::default()
     };
-    assert_eq!(bad.check().unwrap_err().0, "joint-fraction");
+    assert_eq!(bad.check().unwrap_err().path, "joint-fraction");
 }
 
 #[test]

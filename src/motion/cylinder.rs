@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geom::mesh_query::MeshQuery;
+use crate::graph::step::{ParamError, check_non_negative, check_positive};
 use crate::motion::contact::joint_in_object;
 use crate::scene::Hand;
 use crate::scene::phases::{FrameRange, Phase};
@@ -70,25 +71,13 @@ impl Default for CylinderParams {
 }
 
 impl CylinderParams {
-    /// Range checks: `Err((key, message))` with the kebab-case key.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let checks = [
-            ("radius", f64::from(self.radius), self.radius > 0.0),
-            ("delta", f64::from(self.delta), self.delta >= 0.0),
-            ("chi2", self.chi2, self.chi2 > 0.0),
-            ("min-variance", self.min_variance, self.min_variance > 0.0),
-            (
-                "repulsion-margin",
-                f64::from(self.repulsion_margin),
-                self.repulsion_margin >= 0.0,
-            ),
-        ];
-        for (key, v, ok) in checks {
-            if !(v.is_finite() && ok) {
-                return Err((key.into(), format!("{v} is out of range")));
-            }
-        }
-        Ok(())
+    /// Range checks, naming the kebab-case key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("radius", self.radius)?;
+        check_non_negative("delta", self.delta)?;
+        check_positive("chi2", self.chi2)?;
+        check_positive("min-variance", self.min_variance)?;
+        check_non_negative("repulsion-margin", self.repulsion_margin)
     }
 }
 

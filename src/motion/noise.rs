@@ -39,6 +39,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha20Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::graph::step::{ParamError, check_non_negative, check_range};
 use crate::motion::smooth::{MAX_GAUSSIAN_SIGMA, gaussian_filter};
 use crate::scene::{Person, Scene};
 
@@ -102,9 +103,9 @@ impl NoiseParams {
         }
     }
 
-    /// Range checks: `Err((key, message))` with the kebab-case key. [`add_noise`] treats values
+    /// Range checks, naming the kebab-case key. [`add_noise`] treats values
     /// that fail them as 0 (noise off), so callers should check first.
-    pub fn check(&self) -> Result<(), (String, String)> {
+    pub fn check(&self) -> Result<(), ParamError> {
         let Self {
             root_std,
             joint_std,
@@ -115,23 +116,11 @@ impl NoiseParams {
             object_spikes: _,
             object_spike_size,
         } = self;
-        for (key, v) in [
-            ("root-std", root_std),
-            ("joint-std", joint_std),
-            ("object-jitter-std", object_jitter_std),
-            ("object-spike-size", object_spike_size),
-        ] {
-            if !(v.is_finite() && *v >= 0.0) {
-                return Err((key.into(), format!("{v} must be a finite length ≥ 0 (m)")));
-            }
-        }
-        if !(sigma_frames.is_finite() && (0.0..=MAX_GAUSSIAN_SIGMA).contains(sigma_frames)) {
-            return Err((
-                "sigma-frames".into(),
-                format!("{sigma_frames} must be within 0 ..= {MAX_GAUSSIAN_SIGMA} frames"),
-            ));
-        }
-        Ok(())
+        check_non_negative("root-std", *root_std)?;
+        check_non_negative("joint-std", *joint_std)?;
+        check_non_negative("object-jitter-std", *object_jitter_std)?;
+        check_non_negative("object-spike-size", *object_spike_size)?;
+        check_range("sigma-frames", *sigma_frames, 0.0..=MAX_GAUSSIAN_SIGMA)
     }
 }
 

@@ -35,6 +35,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::geom::interp::{self, GapEnds, quat_angle, quat_log, unit_quat};
+use crate::graph::step::{ParamError, check_positive, check_range};
 use crate::scene::Pose;
 
 /// Pose change below which a frame counts as frozen (metres and radians).
@@ -65,32 +66,11 @@ impl Default for CleanParams {
 }
 
 impl CleanParams {
-    /// Range checks: `Err((key, message))` with the kebab-case key.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let CleanParams {
-            threshold,
-            min_jerk_scale,
-            max_repairs_fraction,
-        } = self;
-        if !(threshold.is_finite() && *threshold > 0.0) {
-            return Err((
-                "threshold".into(),
-                format!("{threshold} must be a positive z-score"),
-            ));
-        }
-        if !(min_jerk_scale.is_finite() && *min_jerk_scale > 0.0) {
-            return Err((
-                "min-jerk-scale".into(),
-                format!("{min_jerk_scale} must be positive (m/s³)"),
-            ));
-        }
-        if !(0.0..=1.0).contains(max_repairs_fraction) {
-            return Err((
-                "max-repairs-fraction".into(),
-                format!("{max_repairs_fraction} must be within [0, 1]"),
-            ));
-        }
-        Ok(())
+    /// Range checks, naming the kebab-case key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("threshold", self.threshold)?;
+        check_positive("min-jerk-scale", self.min_jerk_scale)?;
+        check_range("max-repairs-fraction", self.max_repairs_fraction, 0.0..=1.0)
     }
 }
 

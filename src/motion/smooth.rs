@@ -28,6 +28,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::graph::step::{ParamError, check_count, check_positive};
 use crate::scene::Scene;
 
 /// Highest Butterworth order accepted.
@@ -41,13 +42,8 @@ pub const MAX_GAUSSIAN_SIGMA: f64 = 1000.0;
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum SmoothError {
     /// A parameter is out of range.
-    #[error("`{key}`: {message}")]
-    Param {
-        /// Kebab-case parameter name.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
+    #[error(transparent)]
+    Param(#[from] ParamError),
     /// The frame rate is not finite and positive.
     #[error("frame rate {0} must be finite and positive")]
     Rate(f64),
@@ -62,10 +58,7 @@ pub enum SmoothError {
 }
 
 fn param(key: &str, message: String) -> SmoothError {
-    SmoothError::Param {
-        key: key.into(),
-        message,
-    }
+    SmoothError::Param(ParamError::new(key, message))
 }
 
 /// Parameters of [`savgol_scene`].
@@ -92,20 +85,14 @@ impl Default for SavGolParams {
 
 impl SavGolParams {
     /// Range checks: an odd `window` in `1 ..= 1001` and `polyorder < window`.
-    pub fn check(&self) -> Result<(), SmoothError> {
-        let Self {
-            window,
-            polyorder,
-            object: _,
-        } = self;
-        if *window == 0 || window % 2 == 0 || *window > MAX_SAVGOL_WINDOW {
-            return Err(param(
-                "window",
-                format!("{window} must be odd and within 1 ..= {MAX_SAVGOL_WINDOW} frames"),
-            ));
+    pub fn check(&self) -> Result<(), ParamError> {
+        let (window, polyorder) = (self.window, self.polyorder);
+        check_count("window", window, 1..=MAX_SAVGOL_WINDOW)?;
+        if window % 2 == 0 {
+            return Err(ParamError::new("window", format!("{window} must be odd")));
         }
         if polyorder >= window {
-            return Err(param(
+            return Err(ParamError::new(
                 "polyorder",
                 format!("{polyorder} must be less than `window` = {window}"),
             ));
@@ -139,25 +126,9 @@ impl Default for ButterworthParams {
 impl ButterworthParams {
     /// Range checks that do not need the frame rate: `order` in `1 ..= 12`, a finite positive
     /// cutoff.
-    pub fn check(&self) -> Result<(), SmoothError> {
-        let Self {
-            order,
-            cutoff_hz,
-            object: _,
-        } = self;
-        if !(1..=MAX_BUTTERWORTH_ORDER).contains(order) {
-            return Err(param(
-                "order",
-                format!("{order} must be within 1 ..= {MAX_BUTTERWORTH_ORDER}"),
-            ));
-        }
-        if !(cutoff_hz.is_finite() && *cutoff_hz > 0.0) {
-            return Err(param(
-                "cutoff-hz",
-                format!("{cutoff_hz} must be a positive frequency (Hz)"),
-            ));
-        }
-        Ok(())
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_count("order", self.order, 1..=MAX_BUTTERWORTH_ORDER)?;
+        check_positive("cutoff-hz", self.cutoff_hz)
     }
 }
 

@@ -276,7 +276,7 @@ fn butterworth_short_and_invalid() {
         .check()
         .unwrap_err()
         .to_string(),
-        "`order`: 13 must be within 1 ..= 12"
+        "`order`: 13 must be in 1..=12"
     );
 }
 

@@ -51,12 +51,17 @@
 //! does that), then hand joints 1..=15 (MANO order) of the left hand (22–36) and of the right hand
 //! (37–51), posed by `h` and mapped to the world by the frame's object pose.
 
+use std::ops::Bound;
+
 use glam::{Mat3, Quat, Vec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::{
+    ParamError, check_count, check_non_negative, check_positive, check_range,
+};
 use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, NUM_JOINTS, POSE_DIM, PosedHand, forward};
 use crate::scene::phases::ContactPhases;
@@ -129,21 +134,16 @@ impl Default for TransitionParams {
 }
 
 impl TransitionParams {
-    /// Checks the values: `Err((key, message))`.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        if !(self.max_distance.is_finite() && self.max_distance > 0.0) {
-            return Err(("max-distance".into(), "must be positive".into()));
-        }
-        if !(self.clearance.is_finite() && self.clearance >= 0.0) {
-            return Err(("clearance".into(), "must be ≥ 0".into()));
-        }
-        if !(self.rotation_lead > 0.0 && self.rotation_lead <= 1.0) {
-            return Err(("rotation-lead".into(), "must be in (0, 1]".into()));
-        }
-        if !(1..=1000).contains(&self.open_steps) {
-            return Err(("open-steps".into(), "must be in 1..=1000".into()));
-        }
-        Ok(())
+    /// Checks the values, naming the key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        check_positive("max-distance", self.max_distance)?;
+        check_non_negative("clearance", self.clearance)?;
+        check_range(
+            "rotation-lead",
+            self.rotation_lead,
+            (Bound::Excluded(0.0), Bound::Included(1.0)),
+        )?;
+        check_count("open-steps", self.open_steps, 1..=1000)
     }
 }
 

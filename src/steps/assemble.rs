@@ -18,6 +18,7 @@
 
 use crate::dno::assemble::{Assembled, assemble, miss_summary};
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::motion::transition::TransitionParams;
@@ -49,7 +50,7 @@ impl Step for Assemble {
         ]
     }
 
-    fn validate(p: &TransitionParams) -> Result<(), (String, String)> {
+    fn validate(p: &TransitionParams) -> Result<(), ParamError> {
         p.check()
     }
 

@@ -10,10 +10,9 @@
 //!
 //! Versions: 1 — first version (both steps).
 
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::motion::smooth::{
-    ButterworthParams, SavGolParams, SmoothError, butterworth_scene, savgol_scene,
-};
+use crate::motion::smooth::{ButterworthParams, SavGolParams, butterworth_scene, savgol_scene};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
 
@@ -21,13 +20,6 @@ use std::path::{Path, PathBuf};
 pub struct SavGol;
 /// The `butterworth` step.
 pub struct Butterworth;
-
-fn param_error(e: SmoothError) -> (String, String) {
-    match e {
-        SmoothError::Param { key, message } => (key.to_string(), message),
-        other => (String::new(), other.to_string()),
-    }
-}
 
 impl Step for SavGol {
     const NAME: &'static str = "savgol";
@@ -39,8 +31,8 @@ impl Step for SavGol {
         vec![Slot::value::<Scene>("scene")]
     }
 
-    fn validate(p: &SavGolParams) -> Result<(), (String, String)> {
-        p.check().map_err(param_error)
+    fn validate(p: &SavGolParams) -> Result<(), ParamError> {
+        p.check()
     }
 
     fn run(_: &Ctx, p: &SavGolParams, inputs: &Inputs) -> Result<Scene, StepError> {
@@ -62,8 +54,8 @@ impl Step for Butterworth {
         vec![Slot::value::<Scene>("scene")]
     }
 
-    fn validate(p: &ButterworthParams) -> Result<(), (String, String)> {
-        p.check().map_err(param_error)
+    fn validate(p: &ButterworthParams) -> Result<(), ParamError> {
+        p.check()
     }
 
     fn run(_: &Ctx, p: &ButterworthParams, inputs: &Inputs) -> Result<Scene, StepError> {

@@ -10,6 +10,7 @@
 //! Versions: 1 — first version.
 
 use crate::geom::shapes::Shape;
+use crate::graph::step::{ParamError, check_positive, check_range};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::motion::compose::{ComposeParams, GroundTruth, Layout, compose};
 use crate::scene::Person;
@@ -108,20 +109,12 @@ impl Step for Compose {
         ]
     }
 
-    fn validate(p: &ComposeStepParams) -> Result<(), (String, String)> {
-        if !(p.clip_fps.is_finite() && p.clip_fps >= 1.0) {
-            return Err((
-                "clip-fps".into(),
-                format!("{} is not a frame rate", p.clip_fps),
-            ));
-        }
+    fn validate(p: &ComposeStepParams) -> Result<(), ParamError> {
+        check_range("clip-fps", p.clip_fps, 1.0..)?;
         if let Some(s) = &p.shape {
-            s.check().map_err(|m| ("shape".into(), m))?;
+            s.check().map_err(|m| ParamError::new("shape", m))?;
         }
-        if !(p.mesh_scale.is_finite() && p.mesh_scale > 0.0) {
-            return Err(("mesh-scale".into(), "must be positive".into()));
-        }
-        Ok(())
+        check_positive("mesh-scale", p.mesh_scale)
     }
 
     fn run(ctx: &Ctx, p: &ComposeStepParams, inputs: &Inputs) -> Result<GroundTruth, StepError> {

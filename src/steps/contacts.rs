@@ -11,6 +11,7 @@
 //! Versions: 1 — first version.
 
 use crate::geom::mesh_query::MeshQuery;
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::motion::contact::{ContactParams, contact_phases};
 use crate::scene::Scene;
@@ -30,7 +31,7 @@ impl Step for Contacts {
         vec![Slot::value::<Scene>("scene")]
     }
 
-    fn validate(p: &ContactParams) -> Result<(), (String, String)> {
+    fn validate(p: &ContactParams) -> Result<(), ParamError> {
         p.check()
     }
 

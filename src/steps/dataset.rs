@@ -20,6 +20,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, FileInput, Inputs, Slot, Step, StepError};
 use crate::model::clip_source::{list_source, source_files};
 use crate::model::dataset::{Dataset, DatasetError, DatasetParams, Split, build_dataset};
@@ -45,7 +46,7 @@ impl Step for DatasetStep {
         vec![Slot::file("clips")]
     }
 
-    fn validate(p: &DatasetParams) -> Result<(), (String, String)> {
+    fn validate(p: &DatasetParams) -> Result<(), ParamError> {
         p.validate()
     }
 
@@ -174,7 +175,7 @@ mod tests {
                 window: 1,
                 ..DatasetParams::default()
             })
-            .is_err_and(|(k, _)| k == "window")
+            .is_err_and(|e| e.path == "window")
         );
     }
 }

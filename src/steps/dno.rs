@@ -25,6 +25,7 @@ use crate::dno::{
     DnoParams, PersonJob, PriorParts, RefinedPerson, RefinedPersons, load_prior, refine_person,
 };
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::scene::Scene;
@@ -61,7 +62,7 @@ impl Step for Dno {
         ]
     }
 
-    fn validate(p: &DnoParams) -> Result<(), (String, String)> {
+    fn validate(p: &DnoParams) -> Result<(), ParamError> {
         p.check()
     }
 

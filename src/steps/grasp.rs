@@ -19,6 +19,7 @@
 //! Versions: 1 — first version; 2 — the chosen grasp is settled onto the surface (`settle`); 3 — settling pushes a hand out of the object first; 4 — contact refinement (`refine`) between two settlings; 5 — the `polish` lowest-energy candidates (default 4) are settled and refined, the lowest refined objective wins; a mean wrist deeper than `inside-margin` (0.05 m) in the object moves the cylinders out; 6 — a hand's axis part farther than `hand-reach` (0.035 m) from the object moves the cylinders onto it; heel keypoints in the hand volume.
 
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::grasp::setup::{GraspParams, grasp_scene};
@@ -50,7 +51,7 @@ impl Step for Grasp {
         ]
     }
 
-    fn validate(p: &GraspParams) -> Result<(), (String, String)> {
+    fn validate(p: &GraspParams) -> Result<(), ParamError> {
         p.check()
     }
 

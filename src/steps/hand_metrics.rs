@@ -19,6 +19,7 @@
 //!
 //! Versions: 1 — first version. (The `assembled` input adds rows; existing keys are unchanged.)
 
+use crate::graph::step::{ParamError, check_count};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::metrics::hand::{DEFAULT_SAMPLES, grasps_summary};
@@ -85,11 +86,8 @@ impl Step for HandMetrics {
         ]
     }
 
-    fn validate(p: &HandMetricsParams) -> Result<(), (String, String)> {
-        if !(1..=1_000_000).contains(&p.samples) {
-            return Err(("samples".into(), "must be in 1..=1000000".into()));
-        }
-        Ok(())
+    fn validate(p: &HandMetricsParams) -> Result<(), ParamError> {
+        check_count("samples", p.samples, 1..=1_000_000)
     }
 
     fn run(ctx: &Ctx, p: &HandMetricsParams, inputs: &Inputs) -> Result<Table, StepError> {

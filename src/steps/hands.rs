@@ -16,6 +16,7 @@
 //! Versions: 1 — first version.
 
 use crate::geom::sdf::SdfGrid;
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
 use crate::motion::transition::{SceneHands, TransitionParams, scene_hands};
@@ -47,7 +48,7 @@ impl Step for Hands {
         ]
     }
 
-    fn validate(p: &TransitionParams) -> Result<(), (String, String)> {
+    fn validate(p: &TransitionParams) -> Result<(), ParamError> {
         p.check()
     }
 

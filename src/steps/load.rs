@@ -9,6 +9,7 @@
 //!
 //! Versions: 1 — first version.
 
+use crate::graph::step::{ParamError, check_range};
 use crate::graph::{Ctx, FileInput, Inputs, Slot, Step, StepError};
 use crate::io::manifest;
 use crate::scene::Scene;
@@ -38,14 +39,9 @@ impl Step for Load {
         vec![Slot::file("scene")]
     }
 
-    fn validate(p: &LoadParams) -> Result<(), (String, String)> {
-        match p.fps {
-            Some(f) if !(f.is_finite() && (1.0..=1000.0).contains(&f)) => Err((
-                "fps".into(),
-                format!("{f} is not a frame rate between 1 and 1000"),
-            )),
-            _ => Ok(()),
-        }
+    fn validate(p: &LoadParams) -> Result<(), ParamError> {
+        p.fps
+            .map_or(Ok(()), |f| check_range("fps", f, 1.0..=1000.0))
     }
 
     fn extra_files(

@@ -9,6 +9,7 @@
 //!
 //! Versions: 1 — first version.
 
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::motion::compose::GroundTruth;
 use crate::motion::noise::{NoiseParams, add_noise};
@@ -29,7 +30,7 @@ impl Step for Noise {
         vec![Slot::value::<GroundTruth>("truth")]
     }
 
-    fn validate(p: &NoiseParams) -> Result<(), (String, String)> {
+    fn validate(p: &NoiseParams) -> Result<(), ParamError> {
         p.check()
     }
 

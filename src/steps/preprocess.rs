@@ -13,6 +13,7 @@
 //!
 //! Versions: 1 — first version.
 
+use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::io::{fsutil, manifest};
 use crate::motion::object_clean::{CleanParams, clean_object_track};
@@ -32,7 +33,7 @@ impl Step for Preprocess {
         vec![Slot::value::<Scene>("scene")]
     }
 
-    fn validate(p: &CleanParams) -> Result<(), (String, String)> {
+    fn validate(p: &CleanParams) -> Result<(), ParamError> {
         p.check()
     }
 

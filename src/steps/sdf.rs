@@ -15,6 +15,7 @@
 //! (twice the bricks fit the size cap: finer bricks on large objects).
 
 use crate::geom::sdf::{SdfGrid, SdfParams};
+use crate::graph::step::{ParamError, check_positive};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::scene::{Mesh, Scene};
 use serde::{Deserialize, Serialize};
@@ -51,11 +52,8 @@ impl Step for Sdf {
         ]
     }
 
-    fn validate(p: &SdfStepParams) -> Result<(), (String, String)> {
-        if !(p.mesh_scale.is_finite() && p.mesh_scale > 0.0) {
-            return Err(("mesh-scale".into(), "must be positive".into()));
-        }
-        Ok(())
+    fn validate(p: &SdfStepParams) -> Result<(), ParamError> {
+        check_positive("mesh-scale", p.mesh_scale)
     }
 
     fn run(_: &Ctx, p: &SdfStepParams, inputs: &Inputs) -> Result<SdfGrid, StepError> {
