@@ -7,6 +7,7 @@
 //! - [`metrics`], [`motion`]: motion algorithms and the evaluation metrics.
 //! - [`geom`]: geometry (interpolation, meshes).
 //! - [`io`]: readers and writers of the scene formats.
+//! - [`seed`]: sub-seeds of a step's seed.
 //! - [`scene`]: the data model and the shared body vocabulary (the skeleton table, [`scene::Hand`],
 //!   frame ranges and contact phases).
 
@@ -31,4 +32,5 @@ pub mod model;
 pub mod motion;
 pub mod plot;
 pub mod scene;
+pub mod seed;
 pub mod steps;

@@ -47,6 +47,7 @@ use crate::hand::{HandError, POSE_DIM, forward};
 use crate::motion::cylinder::{Cylinders, distance_outside};
 use crate::scene::Hand;
 use crate::scene::phases::FrameRange;
+use crate::seed::sub_seed;
 
 /// Where the cylinder init puts the wrist.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -118,23 +119,17 @@ pub struct PhaseId {
     pub contact: FrameRange,
 }
 
-fn splitmix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    x ^ (x >> 31)
-}
-
-/// The RNG seed of one candidate, a hash of (seed, person, hand, phase, candidate).
+/// The RNG seed of one candidate: the sub-seed of (person, hand, phase, candidate).
 pub fn candidate_seed(seed: u64, id: &PhaseId, candidate: usize) -> u64 {
-    [
-        id.person as u64,
-        id.hand.index() as u64,
-        id.phase as u64,
-        candidate as u64,
-    ]
-    .iter()
-    .fold(splitmix(seed), |acc, &v| splitmix(acc ^ splitmix(v)))
+    sub_seed(
+        seed,
+        &[
+            id.person as u64,
+            id.hand.index() as u64,
+            id.phase as u64,
+            candidate as u64,
+        ],
+    )
 }
 
 /// `n` indices evenly spread over `0..len` (all of them when `len ≤ n`).

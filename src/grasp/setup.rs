@@ -48,6 +48,7 @@ use crate::motion::cylinder::{
 use crate::scene::Hand;
 use crate::scene::Scene;
 use crate::scene::phases::ContactPhases;
+use crate::seed::{GRASP_SURFACE_TAG, tagged};
 
 /// Parameters of the grasp optimisation (the `grasp` step's params).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -360,7 +361,7 @@ pub fn grasp_scene(
 ) -> Result<Grasps, GraspError> {
     check_sdf_matches(&scene.mesh, sdf)?;
     let hands = hand_models(hand);
-    let samples = surface_grid(&scene.mesh, params.samples, seed ^ 0x5eed_0b1e);
+    let samples = surface_grid(&scene.mesh, params.samples, tagged(seed, GRASP_SURFACE_TAG));
     if samples.is_empty() {
         return Err(GraspError::Input(
             "the object mesh has no usable face".into(),

@@ -13,6 +13,7 @@ use crate::motion::cylinder::Cylinders;
 use crate::scene::Hand;
 use crate::scene::phases::{ContactPhases, FrameRange, Interaction, Phase};
 use crate::scene::{Mesh, NUM_BODY_JOINTS, ObjectTrack, Person, Pose, Scene};
+use crate::seed::{GRASP_SURFACE_TAG, tagged};
 
 /// Half extents of the test box (30 × 20 × 20 cm).
 const HALF: Vec3 = Vec3::new(0.15, 0.1, 0.1);
@@ -393,7 +394,7 @@ fn polishing_more_candidates_never_ends_with_a_worse_refined_objective() {
         ..small(80)
     };
     let hand = HandModel::new(builtin().hands[1].clone());
-    let samples = surface_grid(&mesh, params(1).samples, 7 ^ 0x5eed_0b1e);
+    let samples = surface_grid(&mesh, params(1).samples, tagged(7, GRASP_SURFACE_TAG));
     let object = ObjectModel {
         sdf: &sdf,
         samples: &samples,

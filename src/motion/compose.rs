@@ -24,6 +24,7 @@ use crate::scene::{
     Hand, LEFT_HIP, MIRROR_PAIRS, Mesh, NUM_BODY_JOINTS, ObjectTrack, PELVIS, Person, Pose,
     RIGHT_HIP, Scene,
 };
+use crate::seed::{COMPOSE_JITTER_TAG, SplitMix, tagged};
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -179,7 +180,7 @@ pub fn compose(
             "{size} m is too large to carry"
         )));
     }
-    let mut rng = SplitMix(seed ^ 0x6d6f_6368_6900_0001);
+    let mut rng = SplitMix(tagged(seed, COMPOSE_JITTER_TAG));
     let slots = layout_slots(p, &norm, frames, fps, lo, hi, &mut rng)?;
 
     // Carriers' bodies before IK.
@@ -640,20 +641,6 @@ fn smooth(xs: &[Vec3], sigma: f32) -> Vec<Vec3> {
             s / ws
         })
         .collect()
-}
-
-/// A small deterministic generator for grasp jitter.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn unit(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 40) as f32 / (1u64 << 24) as f32
-    }
 }
 
 #[cfg(test)]
