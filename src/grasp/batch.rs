@@ -220,7 +220,6 @@ pub fn optimise_phase(
     let per = config.perturbations.max(1);
     let n = chosen.len() * per;
     let sdf = problem.object.sdf;
-    let use_cyl = config.init == GraspInit::Cylinder && problem.lambda_reg > 0.0;
     let run = |c: usize| -> Result<Candidate, HandError> {
         let frame = &cylinders.frames[chosen[c / per]];
         let mut rng = ChaCha8Rng::seed_from_u64(candidate_seed(seed, id, c));
@@ -258,18 +257,16 @@ pub fn optimise_phase(
                 radius: cylinders.radius,
             },
         };
-        let cyl = use_cyl.then_some(cyl);
         let mut scratch = Scratch::default();
-        let out = optimise(problem, h0, cyl.as_ref(), &mut rng, &mut scratch)?;
+        let out = optimise(problem, h0, Some(&cyl), &mut rng, &mut scratch)?;
         let fin = evaluate(
             problem.hand,
             &problem.object,
             &out.h,
             &out.contacts,
             &Perturb::IDENTITY,
-            cyl.as_ref().map(|c| &c.late),
+            problem.reg.on(&cyl.late),
             problem.weights,
-            if use_cyl { problem.lambda_reg } else { 0.0 },
             &mut scratch,
             false,
         )?;
@@ -301,7 +298,6 @@ pub fn optimise_phase(
     // Lowest total first, ties by candidate index (a stable sort of candidate order).
     ranked.sort_by(|a, b| a.score.total_cmp(&b.score));
     ranked.truncate(config.polish.max(1));
-    let lambda = if use_cyl { problem.lambda_reg } else { 0.0 };
     let late = cylinders.frames[0].segment().lower_part(wbar, -0.02);
     let polish = |c: &Candidate| {
         let Candidate {
@@ -317,15 +313,13 @@ pub fn optimise_phase(
             segment,
             radius: cylinders.radius,
         };
-        let cyl = use_cyl.then_some(&reg);
         let h = settle(asset, h, sdf, &config.settle)?;
         let refinement = Refinement {
             hand: problem.hand,
             object: &problem.object,
             contacts,
-            cylinder: cyl,
+            reg: problem.reg.on(&reg),
             weights: problem.weights,
-            lambda_reg: lambda,
             params: &config.refine,
         };
         let h = refinement.refine(&h)?;
@@ -365,9 +359,8 @@ pub fn optimise_phase(
         &h,
         &contacts,
         &Perturb::IDENTITY,
-        use_cyl.then_some(&reg),
+        problem.reg.on(&reg),
         problem.weights,
-        lambda,
         &mut scratch,
         false,
     )?;

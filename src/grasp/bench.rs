@@ -7,10 +7,10 @@ use glam::Vec3;
 use indicatif::ProgressBar;
 
 use super::batch::{BatchConfig, PhaseId, optimise_phase};
-use super::energy::{EnergyWeights, HandModel, ObjectModel};
+use super::energy::{EnergyWeights, HandModel, ObjectModel, RegWeight};
 use super::optimize::{AnnealParams, PerturbParams, Problem};
-use super::setup::{hand_models, surface_grid};
-use super::types::{GraspInit, PhaseGrasp};
+use super::setup::{GraspParams, hand_models, surface_grid};
+use super::types::PhaseGrasp;
 use super::volume::SampleGrid;
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::hand::forward;
@@ -112,11 +112,7 @@ impl Setup {
                 samples: &self.samples,
             },
             weights: &weights,
-            lambda_reg: if batch.init == GraspInit::Random {
-                0.0
-            } else {
-                100.0
-            },
+            reg: RegWeight::new(batch.init, GraspParams::default().lambda_reg),
             anneal: &anneal,
             perturb: &perturb,
         };

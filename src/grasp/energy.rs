@@ -26,7 +26,7 @@
 use glam::{Mat3, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::types::EnergyTerms;
+use super::types::{EnergyTerms, GraspInit};
 use super::volume::{PenScratch, Primitive, SampleGrid, hand_primitives, penetration};
 use crate::geom::sdf::SdfGrid;
 use crate::graph::step::{ParamError, check_non_negative};
@@ -162,6 +162,48 @@ pub struct RegCylinder {
     pub radius: f32,
 }
 
+/// `λ_reg`, the one switch of `E_reg`: off ([`RegWeight::OFF`]) for the random initialisation
+/// or `λ_reg = 0`; every evaluation reads it through [`RegWeight::on`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegWeight(f32);
+
+impl RegWeight {
+    /// `E_reg` off.
+    pub const OFF: RegWeight = RegWeight(0.0);
+
+    /// `λ_reg = lambda` for the cylinder initialisation; off for the random one or `lambda ≤ 0`.
+    pub fn new(init: GraspInit, lambda: f32) -> RegWeight {
+        if init == GraspInit::Cylinder && lambda > 0.0 {
+            RegWeight(lambda)
+        } else {
+            RegWeight::OFF
+        }
+    }
+
+    /// Whether `E_reg` is on.
+    pub fn is_on(self) -> bool {
+        self.0 > 0.0
+    }
+
+    /// The term against `cylinder`; `None` when off.
+    pub fn on(self, cylinder: &RegCylinder) -> Option<Reg<'_>> {
+        self.is_on().then_some(Reg {
+            cylinder,
+            lambda: self.0,
+        })
+    }
+}
+
+/// The `E_reg` term of one evaluation: its cylinder and weight `λ_reg > 0` (made by
+/// [`RegWeight::on`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Reg<'a> {
+    /// The cylinder.
+    pub cylinder: &'a RegCylinder,
+    /// `λ_reg`.
+    pub lambda: f32,
+}
+
 /// Reusable buffers of one candidate.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
@@ -183,7 +225,7 @@ pub struct Evaluation {
 }
 
 /// `E(h)` with `contacts` (indices into `asset.contact_vertices`), the object displaced by
-/// `perturb`, `E_reg` against `cylinder` (off when `None`, or when `lambda_reg = 0`), and its
+/// `perturb`, `λ_reg E_reg` when `reg` is given, and its
 /// gradient when `want_grad`. Errors for a non-finite `h`, bad contact indices or an
 /// inconsistent asset.
 #[allow(clippy::too_many_arguments)]
@@ -193,9 +235,8 @@ pub fn evaluate(
     h: &[f32; POSE_DIM],
     contacts: &[u16; N_CONTACTS],
     perturb: &Perturb,
-    cylinder: Option<&RegCylinder>,
+    reg: Option<Reg>,
     weights: &EnergyWeights,
-    lambda_reg: f32,
     scratch: &mut Scratch,
     want_grad: bool,
 ) -> Result<Evaluation, HandError> {
@@ -297,7 +338,8 @@ pub fn evaluate(
     t.pen = pen_sdf + pen_samples;
 
     // Cylinder regulariser.
-    if let Some(cyl) = cylinder.filter(|_| lambda_reg > 0.0) {
+    let lambda_reg = reg.map_or(0.0, |r| r.lambda);
+    if let Some(Reg { cylinder: cyl, .. }) = reg {
         for &vid in &hand.reg_vertices {
             let Some(v) = tape.vertex(asset, vid as usize) else {
                 continue;

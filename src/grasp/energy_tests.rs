@@ -11,6 +11,7 @@
 use glam::{Mat3, Vec3};
 
 use super::energy::*;
+use super::types::GraspInit;
 use super::volume::{PenScratch, Primitive, SampleGrid, hand_primitives, penetration};
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::geom::shapes::centered_box;
@@ -61,7 +62,7 @@ fn cyl() -> RegCylinder {
     }
 }
 
-fn only(k: &str) -> (EnergyWeights, f32) {
+fn only(k: &str) -> (EnergyWeights, RegWeight) {
     let z = EnergyWeights {
         fc: 0.0,
         dis: 0.0,
@@ -71,14 +72,17 @@ fn only(k: &str) -> (EnergyWeights, f32) {
         joints: 0.0,
     };
     match k {
-        "fc" => (EnergyWeights { fc: 1.0, ..z }, 0.0),
-        "dis" => (EnergyWeights { dis: 1.0, ..z }, 0.0),
-        "pen" => (EnergyWeights { pen: 1.0, ..z }, 0.0),
-        "prior" => (EnergyWeights { prior: 1.0, ..z }, 0.0),
-        "spen" => (EnergyWeights { spen: 1.0, ..z }, 0.0),
-        "joints" => (EnergyWeights { joints: 1.0, ..z }, 0.0),
-        "reg" => (z, 1.0),
-        _ => (EnergyWeights::default(), 100.0),
+        "fc" => (EnergyWeights { fc: 1.0, ..z }, RegWeight::OFF),
+        "dis" => (EnergyWeights { dis: 1.0, ..z }, RegWeight::OFF),
+        "pen" => (EnergyWeights { pen: 1.0, ..z }, RegWeight::OFF),
+        "prior" => (EnergyWeights { prior: 1.0, ..z }, RegWeight::OFF),
+        "spen" => (EnergyWeights { spen: 1.0, ..z }, RegWeight::OFF),
+        "joints" => (EnergyWeights { joints: 1.0, ..z }, RegWeight::OFF),
+        "reg" => (z, RegWeight::new(GraspInit::Cylinder, 1.0)),
+        _ => (
+            EnergyWeights::default(),
+            RegWeight::new(GraspInit::Cylinder, 100.0),
+        ),
     }
 }
 
@@ -98,9 +102,8 @@ fn check_fd(f: &Fixture, k: &str, perturb: &Perturb) {
             h,
             &CONTACTS,
             perturb,
-            Some(&c),
+            lam.on(&c),
             &w,
-            lam,
             &mut s,
             grad,
         )

@@ -27,8 +27,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::energy::{
-    EnergyWeights, Evaluation, HandModel, N_CONTACTS, ObjectModel, Perturb, RegCylinder, Scratch,
-    evaluate,
+    EnergyWeights, Evaluation, HandModel, N_CONTACTS, ObjectModel, Perturb, RegCylinder, RegWeight,
+    Scratch, evaluate,
 };
 use crate::graph::step::{
     ParamError, check_count, check_non_negative, check_positive, check_range,
@@ -164,8 +164,8 @@ pub struct Problem<'a> {
     pub object: ObjectModel<'a>,
     /// Weights.
     pub weights: &'a EnergyWeights,
-    /// `λ_reg` (0 disables `E_reg`).
-    pub lambda_reg: f32,
+    /// `λ_reg`.
+    pub reg: RegWeight,
     /// Schedule.
     pub anneal: &'a AnnealParams,
     /// Object perturbation.
@@ -226,9 +226,8 @@ pub fn optimise(
             h,
             c,
             &perturb_at(k),
-            cyl_at(k).as_ref(),
+            cyl_at(k).as_ref().and_then(|c| p.reg.on(c)),
             p.weights,
-            p.lambda_reg,
             s,
             true,
         )

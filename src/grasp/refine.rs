@@ -15,9 +15,7 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use super::energy::{
-    EnergyWeights, HandModel, ObjectModel, Perturb, RegCylinder, Scratch, evaluate,
-};
+use super::energy::{EnergyWeights, HandModel, ObjectModel, Perturb, Reg, Scratch, evaluate};
 use crate::graph::step::{ParamError, check_count, check_non_negative};
 use crate::hand::grad::{Cotangents, Tape, backward_all};
 use crate::hand::{HandAsset, HandError, POSE_DIM};
@@ -138,12 +136,10 @@ pub struct Refinement<'a> {
     pub object: &'a ObjectModel<'a>,
     /// The contact indices (into the asset's contact candidates), fixed.
     pub contacts: &'a [u16; 4],
-    /// The late-stage cylinder of `E_reg`, if any.
-    pub cylinder: Option<&'a RegCylinder>,
+    /// `E_reg` against the late-stage cylinder, if on.
+    pub reg: Option<Reg<'a>>,
     /// The SPEC energy weights.
     pub weights: &'a EnergyWeights,
-    /// `λ_reg`.
-    pub lambda_reg: f32,
     /// The refinement parameters.
     pub params: &'a RefineParams,
 }
@@ -165,9 +161,8 @@ impl Refinement<'_> {
             x,
             self.contacts,
             &Perturb::IDENTITY,
-            self.cylinder,
+            self.reg,
             self.weights,
-            self.lambda_reg,
             scratch,
             grad,
         )?;
@@ -289,9 +284,8 @@ mod tests {
                 hand: &hand,
                 object: &object,
                 contacts: &contacts,
-                cylinder: None,
+                reg: None,
                 weights: &weights,
-                lambda_reg: 0.0,
                 params: p,
             }
             .refine(&h)

@@ -32,7 +32,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::batch::{BatchConfig, InitAt, PhaseId, optimise_phase};
-use super::energy::{EnergyWeights, HandModel, ObjectModel};
+use super::energy::{EnergyWeights, HandModel, ObjectModel, RegWeight};
 use super::optimize::{AnnealParams, PerturbParams, Problem};
 use super::refine::RefineParams;
 use super::settle::SettleParams;
@@ -445,11 +445,7 @@ pub fn grasp_scene(
                 samples: &samples,
             },
             weights: &params.weights,
-            lambda_reg: if params.init == GraspInit::Random {
-                0.0
-            } else {
-                params.lambda_reg
-            },
+            reg: RegWeight::new(params.init, params.lambda_reg),
             anneal: &schedule,
             perturb: &params.perturbation,
         };

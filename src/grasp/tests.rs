@@ -418,9 +418,8 @@ fn polishing_more_candidates_never_ends_with_a_worse_refined_objective() {
             hand: &hand,
             object: &object,
             contacts: &contacts,
-            cylinder: None,
+            reg: None,
             weights: &p.weights,
-            lambda_reg: 0.0,
             params: &p.refine,
         }
         .objective(&h)
