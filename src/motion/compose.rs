@@ -338,12 +338,17 @@ fn blend_weight(t: usize, contact: &Range<usize>, ramp: usize) -> f32 {
     x * x * (3.0 - 2.0 * x)
 }
 
-/// A point 5 mm outside the surface next to `g` (object frame).
+/// Distance of a grasping wrist from the object surface (m).
+const WRIST_CLEARANCE: f32 = 0.005;
+
+/// The point [`WRIST_CLEARANCE`] outside the surface next to `g` (object frame): from the
+/// closest surface point along the outward direction, which for a `g` on the surface (the
+/// layouts put grasp points on the faces) is the normal of the closest face.
 fn surface_target(q: &MeshQuery, g: Vec3) -> Vec3 {
-    let c = q.closest_point(g);
-    let out = g - c;
-    let n = if q.contains(g) { -out } else { out };
-    c + n.try_normalize().unwrap_or(Vec3::Y) * 0.005
+    match q.project(g) {
+        Some(s) => s.point + s.normal * WRIST_CLEARANCE,
+        None => g,
+    }
 }
 
 fn layout_slots(

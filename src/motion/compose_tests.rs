@@ -209,3 +209,42 @@ fn group_carriers_keep_their_distance() {
         "ground-truth carriers overlap in {pene} % of frames"
     );
 }
+
+#[test]
+fn wrists_sit_5_mm_outside_vertical_faces() {
+    let mesh = box_mesh();
+    let q = MeshQuery::new(&mesh).unwrap();
+    let (lo, hi) = q.bounds();
+    let mid = 0.5 * (lo + hi);
+    // A grasp point on the −x face goes 5 mm out along −x (not up along the face).
+    let t = surface_target(&q, Vec3::new(lo.x, mid.y, mid.z));
+    let want = Vec3::new(lo.x - WRIST_CLEARANCE, mid.y, mid.z);
+    assert!(t.distance(want) < 1e-5, "{t} instead of {want}");
+    // Composed scenes (the mesh as placed in the scene): every contact frame's wrist is
+    // 5 mm ± 1 mm outside the box.
+    let (clip, fps) = walker();
+    for layout in [Layout::SideBySide, Layout::Handover] {
+        let p = ComposeParams {
+            layout,
+            ..Default::default()
+        };
+        let gt = compose(&[clip.clone(), clip.clone()], fps, &mesh, &p, 7).unwrap();
+        let q = MeshQuery::new(&gt.scene.mesh).unwrap();
+        let mut frames = 0;
+        for (i, person) in gt.scene.persons.iter().enumerate() {
+            for (h, wrist) in WRISTS.iter().enumerate() {
+                for t in (0..person.frames()).filter(|&t| gt.contact[i][h][t]) {
+                    let w =
+                        gt.scene.object.poses[t].inverse_transform_point(person.joint(t, *wrist));
+                    let d = q.signed_distance(w);
+                    assert!(
+                        (d - WRIST_CLEARANCE).abs() < 1e-3,
+                        "{layout:?} person {i} hand {h} frame {t}: wrist {d} m from the surface"
+                    );
+                    frames += 1;
+                }
+            }
+        }
+        assert!(frames > 0, "{layout:?}");
+    }
+}

@@ -7,7 +7,9 @@
 //! - Key parts: the clips' and mesh's digests, params, derived seed (grasp jitter), `VERSION`.
 //! - Export: the scene (`scene.toml` + arrays + mesh) and `contact.json`.
 //!
-//! Versions: 1 — first version.
+//! Versions: 1 — first version; 2 — wrists 5 mm outside vertical faces too (the offset follows
+//! the closest face's normal for a grasp point on the surface; it was +y, which left the wrist
+//! on the face of boxes and tables).
 
 use crate::geom::shapes::Shape;
 use crate::graph::step::{ParamError, check_positive, check_range};
@@ -96,7 +98,7 @@ pub fn read_clip(path: &Path, name: &str) -> Result<Person, crate::io::DataError
 
 impl Step for Compose {
     const NAME: &'static str = "compose";
-    const VERSION: u32 = 1;
+    const VERSION: u32 = 2;
     const USES_SEED: bool = true;
     type Params = ComposeStepParams;
     type Output = GroundTruth;
