@@ -144,7 +144,7 @@ fn run_pipeline(
     cache: &Path,
     out: &Path,
 ) -> anyhow::Result<crate::graph::RunReport> {
-    let plan = crate::cli::load_plan(pipeline)?;
+    let plan = crate::steps::load_plan(pipeline)?;
     let opts = crate::graph::RunOptions::new(cache, out);
     Ok(crate::graph::run(&plan, &opts)?)
 }
@@ -172,7 +172,7 @@ fn cached_run(args: &BenchArgs) -> anyhow::Result<BenchResult> {
 }
 
 fn preprocess(args: &BenchArgs) -> anyhow::Result<BenchResult> {
-    let plan = crate::cli::load_plan(&args.pipeline)?;
+    let plan = crate::steps::load_plan(&args.pipeline)?;
     let node = plan
         .nodes
         .iter()

@@ -3,7 +3,7 @@
 //! Exit codes: 0 success; 1 internal failure; 2 bad input (usage, configuration or data).
 
 use crate::cache::Store;
-use crate::config::{ConfigError, PipelineConfig};
+use crate::config::ConfigError;
 use crate::graph::{self, RunOptions, Status};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -447,14 +447,8 @@ fn print_written(files: Vec<PathBuf>) -> Result<(), Failure> {
     Ok(())
 }
 
-/// Load and plan a pipeline with the registered steps.
-pub fn load_plan(path: &Path) -> Result<graph::Plan, ConfigError> {
-    let cfg = PipelineConfig::load(path)?;
-    graph::plan(cfg, &crate::steps::registry())
-}
-
 fn run(args: RunArgs) -> Result<(), Failure> {
-    let plan = load_plan(&args.pipeline)?;
+    let plan = crate::steps::load_plan(&args.pipeline)?;
     let out = args
         .out
         .clone()

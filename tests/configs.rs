@@ -19,7 +19,7 @@ fn every_pipeline_loads_and_plans() {
     let files = toml_files("pipelines");
     assert!(files.iter().any(|p| p.ends_with("demo.toml")));
     for f in files {
-        let plan = mochi::cli::load_plan(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let plan = mochi::steps::load_plan(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         assert!(!plan.nodes.is_empty(), "{}", f.display());
     }
 }

@@ -18,7 +18,15 @@ pub mod noise;
 pub mod preprocess;
 pub mod sdf;
 
-use crate::graph::Registry;
+use crate::config::{ConfigError, PipelineConfig};
+use crate::graph::{self, Registry};
+use std::path::Path;
+
+/// Load and plan a pipeline with the registered steps.
+pub fn load_plan(path: &Path) -> Result<graph::Plan, ConfigError> {
+    let cfg = PipelineConfig::load(path)?;
+    graph::plan(cfg, &registry())
+}
 
 /// Every step a pipeline may name.
 pub fn registry() -> Registry {
