@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::types::EnergyTerms;
 use super::volume::{PenScratch, Primitive, SampleGrid, hand_primitives, penetration};
 use crate::geom::sdf::SdfGrid;
+use crate::hand::derive::inner_vertices;
 use crate::hand::grad::{Cotangents, Tape, backward_all, limit_energy_grad, prior_energy_grad};
 use crate::hand::{HandAsset, HandError, POSE_DIM};
 use crate::motion::cylinder::Segment;
@@ -100,7 +101,7 @@ pub struct HandModel {
     /// The vertices entering `E_reg`.
     pub reg_vertices: Vec<u32>,
     /// The palm-side vertices of the refinement's coverage pull
-    /// ([`super::refine::inner_vertices`]).
+    /// ([`inner_vertices`]).
     pub inner_vertices: Vec<u32>,
 }
 
@@ -108,7 +109,7 @@ impl HandModel {
     /// Derives the volume, the `E_reg` subset and the palm-side vertices of `asset`.
     pub fn new(asset: HandAsset) -> HandModel {
         let prims = hand_primitives(&asset);
-        let inner_vertices = super::refine::inner_vertices(&asset);
+        let inner_vertices = inner_vertices(&asset);
         let radii = asset.keypoints.iter().map(|k| k.radius).collect();
         let reg_vertices = (0..asset.vertices.len() as u32)
             .step_by(REG_STRIDE)

@@ -73,37 +73,6 @@ impl RefineParams {
     }
 }
 
-/// The palm-side vertices of `asset`: rest normal · palm normal > 0.3, the palm normal being the
-/// mean rest normal of the asset's palm vertices.
-pub fn inner_vertices(asset: &HandAsset) -> Vec<u32> {
-    let v: Vec<Vec3> = asset
-        .vertices
-        .iter()
-        .map(|p| Vec3::from_array(*p))
-        .collect();
-    let mut normals = vec![Vec3::ZERO; v.len()];
-    for f in &asset.faces {
-        let [a, b, c] = f.map(|i| i as usize);
-        if a >= v.len() || b >= v.len() || c >= v.len() {
-            continue;
-        }
-        let n = (v[b] - v[a]).cross(v[c] - v[a]);
-        for i in [a, b, c] {
-            normals[i] += n;
-        }
-    }
-    let palm: Vec3 = asset
-        .palm_vertices
-        .iter()
-        .filter_map(|&i| normals.get(i as usize))
-        .map(|n| n.normalize_or_zero())
-        .sum::<Vec3>()
-        .normalize_or_zero();
-    (0..v.len() as u32)
-        .filter(|&i| normals[i as usize].normalize_or_zero().dot(palm) > 0.3)
-        .collect()
-}
-
 /// The extra terms of `E_ref` at `tape` and their sparse vertex cotangents (appended).
 fn extra(
     asset: &HandAsset,
@@ -245,6 +214,7 @@ mod tests {
     use crate::geom::sdf::{SdfGrid, SdfParams};
     use crate::geom::shapes::centered_box;
     use crate::grasp::setup::surface_grid;
+    use crate::hand::derive::inner_vertices;
     use crate::hand::{Side, forward};
 
     /// A right hand palm down, `gap` above a 30 × 6 × 24 cm slab, fingers at the prior mean.

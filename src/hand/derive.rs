@@ -16,7 +16,7 @@
 
 use std::path::Path;
 
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 
 use super::asset::{FORMAT_VERSION, HandAsset, JointLimit, Keypoint, PosePrior, Side};
 use super::{HandError, JOINT_NAMES, NUM_JOINTS, PARENTS};
@@ -344,4 +344,35 @@ fn q(x: f64) -> f32 {
 
 fn q3(p: DVec3) -> [f32; 3] {
     [q(p.x), q(p.y), q(p.z)]
+}
+
+/// The palm-side vertices of `asset`: rest normal · palm normal > 0.3, the palm normal being the
+/// mean rest normal of the asset's palm vertices.
+pub fn inner_vertices(asset: &HandAsset) -> Vec<u32> {
+    let v: Vec<Vec3> = asset
+        .vertices
+        .iter()
+        .map(|p| Vec3::from_array(*p))
+        .collect();
+    let mut normals = vec![Vec3::ZERO; v.len()];
+    for f in &asset.faces {
+        let [a, b, c] = f.map(|i| i as usize);
+        if a >= v.len() || b >= v.len() || c >= v.len() {
+            continue;
+        }
+        let n = (v[b] - v[a]).cross(v[c] - v[a]);
+        for i in [a, b, c] {
+            normals[i] += n;
+        }
+    }
+    let palm: Vec3 = asset
+        .palm_vertices
+        .iter()
+        .filter_map(|&i| normals.get(i as usize))
+        .map(|n| n.normalize_or_zero())
+        .sum::<Vec3>()
+        .normalize_or_zero();
+    (0..v.len() as u32)
+        .filter(|&i| normals[i as usize].normalize_or_zero().dot(palm) > 0.3)
+        .collect()
 }
