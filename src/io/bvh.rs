@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use glam::{DQuat, DVec3, Vec3};
 
 use super::DataError;
-use super::bvh_map::JointMap;
 use super::fsutil::read_text;
 
 const FORMAT: &str = "BVH";
@@ -382,41 +381,5 @@ impl Bvh {
             }
         }
         out
-    }
-
-    /// The 22 body joints in HumanML3D order (`scene::JOINT_NAMES`), `T × 22` row-major,
-    /// positions multiplied by `unit_scale` (e.g. 0.01 for a BVH in centimetres). Errors name
-    /// the map entry whose BVH joint is missing.
-    pub fn to_body_joints(&self, map: &JointMap, unit_scale: f32) -> Result<Vec<Vec3>, DataError> {
-        self.to_body_joints_reporting(map, unit_scale, &self.source, "bvh-map")
-    }
-
-    /// [`Bvh::to_body_joints`] with errors reported on `err_path` under the key `field_prefix`
-    /// (the manifest reader points them at the manifest's `bvh-map` table).
-    pub(crate) fn to_body_joints_reporting(
-        &self,
-        map: &JointMap,
-        unit_scale: f32,
-        err_path: &Path,
-        field_prefix: &str,
-    ) -> Result<Vec<Vec3>, DataError> {
-        if !(unit_scale.is_finite() && unit_scale > 0.0) {
-            return Err(DataError::invalid(
-                err_path,
-                "bvh-scale",
-                None,
-                format!("`bvh-scale` must be a positive number, got {unit_scale}"),
-            ));
-        }
-        let resolved = map.resolve(self, err_path, field_prefix)?;
-        let n = self.joints.len();
-        let global = self.global_positions();
-        let mut out = Vec::with_capacity(self.frames.len() * resolved.len());
-        for frame in global.chunks_exact(n) {
-            for &(a, b, t) in &resolved {
-                out.push(frame[a].lerp(frame[b], t) * unit_scale);
-            }
-        }
-        Ok(out)
     }
 }
