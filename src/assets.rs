@@ -11,6 +11,7 @@
 //! was created with funding from NSF EIA-0196217."
 
 use crate::geom::interp::resample_vec3;
+use crate::geom::shapes::canonicalize;
 use crate::io::DataError;
 use crate::io::bvh::read_bvh;
 use crate::io::bvh_map::JointMap;
@@ -208,23 +209,6 @@ const OBJECTS: &[ObjectSource] = &[
         licence: "CC BY 4.0, YCB Object and Model Set (009 gelatin box)",
     },
 ];
-
-/// Bring a mesh into the canonical object frame: y up, resting on y = 0, centred in x and z.
-pub fn canonicalize(mut mesh: Mesh, z_up: bool) -> Mesh {
-    if z_up {
-        // (x, y, z) z-up → (x, z, −y) y-up.
-        for v in &mut mesh.vertices {
-            *v = Vec3::new(v.x, v.z, -v.y);
-        }
-    }
-    if let Some((lo, hi)) = mesh.bounds() {
-        let shift = Vec3::new(-(lo.x + hi.x) * 0.5, -lo.y, -(lo.z + hi.z) * 0.5);
-        for v in &mut mesh.vertices {
-            *v += shift;
-        }
-    }
-    mesh
-}
 
 /// `mochi assets objects`: convert the open objects of `from` (`../shared/data/objects`) into
 /// canonical PLY meshes under `out`, with their licences.

@@ -404,7 +404,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             let gt = crate::motion::compose::compose(
                 &clips,
                 fps,
-                &crate::assets::canonicalize(m, false),
+                &crate::geom::shapes::canonicalize(m, false),
                 &params,
                 seed,
             )

@@ -1,6 +1,7 @@
 //! Procedural object meshes for benchmarks and augmentation sweeps: box, table, stool, chair and
 //! barrel, each a union of closed parts (boxes, cylinders) in the object's canonical frame
-//! (y up, resting on y = 0, centred on the y axis).
+//! (y up, resting on y = 0, centred on the y axis); [`canonicalize`] brings a loaded mesh into
+//! that frame.
 
 use crate::scene::Mesh;
 use glam::Vec3;
@@ -198,6 +199,23 @@ fn add_cylinder(m: &mut Mesh, r: f32, h: f32, n: u32) {
         m.faces.push([bottom, b1, b0]);
         m.faces.push([top, t0, t1]);
     }
+}
+
+/// Bring a mesh into the canonical object frame: y up, resting on y = 0, centred in x and z.
+pub fn canonicalize(mut mesh: Mesh, z_up: bool) -> Mesh {
+    if z_up {
+        // (x, y, z) z-up → (x, z, −y) y-up.
+        for v in &mut mesh.vertices {
+            *v = Vec3::new(v.x, v.z, -v.y);
+        }
+    }
+    if let Some((lo, hi)) = mesh.bounds() {
+        let shift = Vec3::new(-(lo.x + hi.x) * 0.5, -lo.y, -(lo.z + hi.z) * 0.5);
+        for v in &mut mesh.vertices {
+            *v += shift;
+        }
+    }
+    mesh
 }
 
 #[cfg(test)]

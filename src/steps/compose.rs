@@ -135,7 +135,7 @@ impl Step for Compose {
                 let m = crate::io::mesh::read_mesh(&f.path, p.mesh_scale)
                     .map_err(StepError::bad_input)?;
                 crate::io::mesh::validate_mesh(&f.path, &m).map_err(StepError::bad_input)?;
-                crate::assets::canonicalize(m, false)
+                crate::geom::shapes::canonicalize(m, false)
             }
             (None, Some(shape)) => shape.mesh(),
             (None, None) => {
