@@ -18,6 +18,7 @@ pub mod cli;
 pub mod cli_plot;
 pub mod cli_prior;
 pub mod config;
+pub mod display;
 pub mod dno;
 pub mod features;
 pub mod geom;

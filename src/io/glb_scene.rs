@@ -21,23 +21,8 @@ use serde_json::{Value, json};
 
 use super::DataError;
 use super::fsutil::write_atomic;
-use crate::scene::{JOINT_NAMES, KINEMATIC_CHAINS, NUM_BODY_JOINTS, Person, Scene, WRISTS};
-
-/// Distinct person colours (sRGB), shared with the contact-sheet renderer. Person `i` gets
-/// `PERSON_COLORS_SRGB[i % len]`.
-pub const PERSON_COLORS_SRGB: [[u8; 3]; 8] = [
-    [31, 119, 180],
-    [255, 127, 14],
-    [44, 160, 44],
-    [148, 103, 189],
-    [140, 86, 75],
-    [227, 119, 194],
-    [188, 189, 34],
-    [23, 190, 207],
-];
-
-/// The colour of contact markers (sRGB).
-pub const CONTACT_COLOR_SRGB: [u8; 3] = [220, 30, 30];
+use crate::display::{CONTACT_COLOR_SRGB, contact_wrists, person_color};
+use crate::scene::{JOINT_NAMES, KINEMATIC_CHAINS, NUM_BODY_JOINTS, Scene, WRISTS};
 
 /// Options of [`write_scene_glb`].
 #[derive(Clone, Copy, Debug)]
@@ -70,29 +55,6 @@ pub fn bones() -> impl Iterator<Item = (usize, usize)> {
     KINEMATIC_CHAINS
         .iter()
         .flat_map(|chain| chain.windows(2).map(|w| (w[0], w[1])))
-}
-
-/// Which wrists (`[left, right]`) a per-person contact flag of frame `t` is drawn at: the wrist
-/// nearest the object (distance to the object's bounding box, in the object frame), and the other
-/// one too when it is at most 10 cm farther. Both wrists when the scene has no object mesh or
-/// the frame is out of range.
-pub fn contact_wrists(scene: &Scene, person: &Person, t: usize) -> [bool; 2] {
-    let (Some((lo, hi)), Some(pose)) = (scene.mesh.bounds(), scene.object.poses.get(t)) else {
-        return [true, true];
-    };
-    let mut d = [0.0f32; 2];
-    for (k, &w) in WRISTS.iter().enumerate() {
-        let Some(&p) = person.joints.get(t * person.num_joints + w) else {
-            return [true, true];
-        };
-        let q = pose.inverse_transform_point(p);
-        d[k] = (q - q.clamp(lo, hi)).length();
-    }
-    if !(d[0].is_finite() && d[1].is_finite()) {
-        return [true, true];
-    }
-    let near = d[0].min(d[1]);
-    [d[0] <= near + 0.1, d[1] <= near + 0.1]
 }
 
 /// Write `scene` as an animated binary glTF 2.0 (see the module documentation).
@@ -405,7 +367,7 @@ pub(crate) fn encode_scene_glb(
     // Materials: per person a bone colour and a darker joint colour, then contact and object.
     let mut materials = Vec::new();
     for i in 0..scene.persons.len() {
-        let c = PERSON_COLORS_SRGB[i % PERSON_COLORS_SRGB.len()];
+        let c = person_color(i);
         for (suffix, scale) in [("bones", 1.0), ("joints", 0.7)] {
             materials.push(json!({
                 "name": format!("{}_{suffix}", scene.persons[i].name),

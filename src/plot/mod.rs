@@ -11,8 +11,9 @@ pub mod raster;
 pub mod shaded;
 pub mod sheet;
 
+pub use crate::display::person_color;
 pub use raster::{Rect, Rgb, RgbImage, encode_png, write_png};
-pub use sheet::{SheetOptions, SheetRow, View, person_color, render_contact_sheet, sample_frames};
+pub use sheet::{SheetOptions, SheetRow, View, render_contact_sheet, sample_frames};
 
 #[cfg(test)]
 mod tests;

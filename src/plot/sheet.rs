@@ -7,7 +7,7 @@ use glam::Vec3;
 
 use super::font::{GLYPH_H, draw_text, text_width, wrap};
 use super::raster::{Rect, Rgb, RgbImage};
-use crate::io::glb_scene::{CONTACT_COLOR_SRGB, PERSON_COLORS_SRGB, contact_wrists};
+use crate::display::{CONTACT_COLOR_SRGB, contact_wrists, person_color};
 use crate::scene::{HEAD, KINEMATIC_CHAINS, Mesh, NUM_BODY_JOINTS, Person, Scene, WRISTS};
 
 /// An orthographic view (right-handed world, y up).
@@ -120,11 +120,6 @@ fn lighten(c: Rgb, f: f32) -> Rgb {
             .round()
             .clamp(0.0, 255.0) as u8
     })
-}
-
-/// The colour of person `i`.
-pub fn person_color(i: usize) -> Rgb {
-    PERSON_COLORS_SRGB[i % PERSON_COLORS_SRGB.len()]
 }
 
 /// Pixel sizes derived from the cell size.

@@ -3,7 +3,7 @@
 use glam::Vec3;
 
 use super::*;
-use crate::io::glb_scene::CONTACT_COLOR_SRGB;
+use crate::display::CONTACT_COLOR_SRGB;
 use crate::io::glb_scene::tests::synthetic_scene;
 use crate::scene::{Mesh, Scene};
 
