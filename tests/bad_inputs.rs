@@ -24,7 +24,7 @@ fn a_one_frame_scene_loads_and_measures_as_zero_motion() {
     for p in &back.persons {
         // Jitter, foot skate and skating ratio are 0 for sequences too short to differentiate.
         assert_eq!(
-            mochi::steps::metrics::person_row(p, back.fps),
+            mochi::metrics::motion::person_row(p, back.fps),
             [0.0, 0.0, 0.0]
         );
     }

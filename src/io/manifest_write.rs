@@ -38,6 +38,13 @@ fn file_safe(name: &str) -> String {
     }
 }
 
+/// Write `scene` as `scene.toml` + arrays + mesh under `dir`; returns the files written, as
+/// [`scene_files`](super::manifest::scene_files) lists them.
+pub fn export_scene(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, DataError> {
+    let manifest_path = write_scene(scene, dir, "scene")?;
+    super::manifest::scene_files(&manifest_path)
+}
+
 /// Write `scene` into `dir` (created if missing) under `stem`; returns the manifest path.
 pub fn write_scene(scene: &Scene, dir: &Path, stem: &str) -> Result<PathBuf, DataError> {
     let manifest_path = dir.join(format!("{stem}.toml"));

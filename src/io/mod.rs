@@ -29,7 +29,7 @@ pub use bvh_map::{JointMap, JointSource};
 pub use error::DataError;
 pub use fsutil::write_atomic;
 pub use manifest::{read_scene, scene_files};
-pub use manifest_write::write_scene;
+pub use manifest_write::{export_scene, write_scene};
 pub use mesh::{read_mesh, validate_mesh};
 pub use mesh_write::{write_glb, write_obj, write_ply, write_stl};
 pub use npy::{read_npy_f32, read_npz_f32, write_npy_f32};

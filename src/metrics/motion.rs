@@ -127,6 +127,16 @@ pub fn skating_ratio(person: &Person, fps: f64) -> f64 {
     skating.iter().filter(|s| **s).count() as f64 / (t - 1) as f64
 }
 
+/// The motion metrics of one person, in the column order of the `metrics` step: jitter, foot
+/// skate, skating ratio in %.
+pub fn person_row(p: &Person, fps: f64) -> [f64; 3] {
+    [
+        jitter(p, fps),
+        foot_skate(p, fps),
+        100.0 * skating_ratio(p, fps),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -36,7 +36,7 @@ impl Step for Assemble {
     type Output = Assembled;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -58,12 +58,12 @@ impl Step for Assemble {
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let grasps = inputs.value::<Grasps>("grasps")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let hand = super::shared::hands_or_builtin(inputs)?;
         assemble(bodies, phases, grasps, sdf, &hand, p).map_err(StepError::bad_input)
     }
 
     fn export(a: &Assembled, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        let mut out = super::preprocess::export_scene(&a.scene, dir)?;
+        let mut out = crate::io::export_scene(&a.scene, dir).map_err(StepError::internal)?;
         for (i, h) in a.hands.persons.iter().enumerate() {
             let path = dir.join(format!("hands_{i}.npy"));
             crate::io::npy::write_npy_f32(&path, &[h.frames, 2, 51], &h.hands)

@@ -48,7 +48,7 @@ impl Step for SavGol {
     }
 
     fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        super::preprocess::export_scene(scene, dir)
+        crate::io::export_scene(scene, dir).map_err(StepError::internal)
     }
 }
 
@@ -71,6 +71,6 @@ impl Step for Butterworth {
     }
 
     fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        super::preprocess::export_scene(scene, dir)
+        crate::io::export_scene(scene, dir).map_err(StepError::internal)
     }
 }

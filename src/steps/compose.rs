@@ -149,7 +149,7 @@ impl Step for Compose {
     }
 
     fn export(gt: &GroundTruth, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        let mut files = super::preprocess::export_scene(&gt.scene, dir)?;
+        let mut files = crate::io::export_scene(&gt.scene, dir).map_err(StepError::internal)?;
         let json = serde_json::to_string(&serde_json::json!({
             "persons": gt.scene.persons.iter().map(|p| p.name.clone()).collect::<Vec<_>>(),
             "contact": gt.contact.iter().map(|hands| {

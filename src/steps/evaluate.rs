@@ -13,11 +13,11 @@
 //!
 //! Versions: 1 — first version.
 
-use super::metrics::person_row;
 use crate::geom::mesh_query::MeshQuery;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::metrics::collision::inter_penetration;
 use crate::metrics::contact::{ContactScores, person_contacts};
+use crate::metrics::motion::person_row;
 use crate::metrics::pose::scene_pose_errors;
 use crate::metrics::table::{Row, Table};
 use crate::motion::compose::GroundTruth;
@@ -46,14 +46,6 @@ pub const COLUMNS: [&str; 10] = [
     "contact_recall",
     "contact_f1",
 ];
-
-/// The scene label of a (possibly swept) node name: `evaluate[layout=x]` → `layout=x`, an
-/// unswept node keeps its name.
-pub fn scene_label(node: &str) -> String {
-    node.split_once('[').map_or(node.to_string(), |(_, v)| {
-        v.trim_end_matches(']').to_string()
-    })
-}
 
 /// One row of values for `scene` against `truth`.
 pub fn evaluate_scene(
@@ -125,7 +117,7 @@ impl Step for Evaluate {
     fn run(ctx: &Ctx, _: &EvaluateParams, inputs: &Inputs) -> Result<Table, StepError> {
         let truth = inputs.value::<GroundTruth>("truth")?;
         let query = MeshQuery::new(&truth.scene.mesh).map_err(StepError::bad_input)?;
-        let scene_label = scene_label(ctx.node);
+        let scene_label = super::shared::scene_label(ctx.node);
         let mut rows = vec![Row {
             label: vec![
                 ("scene".into(), scene_label.clone()),

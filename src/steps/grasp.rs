@@ -38,7 +38,7 @@ impl Step for Grasp {
     type Output = Grasps;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -58,7 +58,7 @@ impl Step for Grasp {
         let scene = inputs.value::<Scene>("scene")?;
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let hand = super::shared::hands_or_builtin(inputs)?;
         grasp_scene(scene, phases, sdf, p, &hand, ctx.seed, &|len, what| {
             ctx.progress(len, what)
         })

@@ -73,7 +73,7 @@ impl Step for HandMetrics {
     type Output = Table;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -94,8 +94,8 @@ impl Step for HandMetrics {
 
     fn run(ctx: &Ctx, p: &HandMetricsParams, inputs: &Inputs) -> Result<Table, StepError> {
         let scene = inputs.value::<Scene>("scene")?;
-        let label = super::evaluate::scene_label(ctx.node);
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let label = super::shared::scene_label(ctx.node);
+        let hand = super::shared::hands_or_builtin(inputs)?;
         let mut rows = Vec::new();
         let assembled = inputs.many::<crate::dno::assemble::Assembled>("assembled")?;
         let sources = inputs

@@ -13,7 +13,6 @@
 //!
 //! Versions: 1 — first version; 2 — four heel keypoints in the derived asset.
 
-use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -49,25 +48,6 @@ impl Default for HandModelParams {
     }
 }
 
-/// The built-in hand as embedded data of a step that may use it ([`Step::embedded`]): editing
-/// the committed asset re-runs the steps that read it.
-pub fn builtin_hand_data() -> Vec<(&'static str, &'static [u8])> {
-    vec![(
-        "hand/right_hand.json",
-        crate::hand::asset::BUILTIN_RIGHT_JSON.as_bytes(),
-    )]
-}
-
-/// The hands connected to a step's optional `hand` input, or the built-in ones.
-pub fn hands_or_builtin<'a>(inputs: &'a Inputs) -> Result<Cow<'a, HandModels>, StepError> {
-    match inputs.optional::<HandModels>("hand")? {
-        Some(h) => Ok(Cow::Borrowed(h)),
-        None => HandModels::builtin()
-            .map(Cow::Owned)
-            .map_err(StepError::internal),
-    }
-}
-
 impl Step for HandModelStep {
     const NAME: &'static str = "hand-model";
     const VERSION: u32 = 2;
@@ -75,7 +55,7 @@ impl Step for HandModelStep {
     type Output = HandModels;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {

@@ -34,7 +34,7 @@ impl Step for Hands {
     type Output = SceneHands;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -56,7 +56,7 @@ impl Step for Hands {
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let grasps = inputs.value::<Grasps>("grasps")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let hand = super::shared::hands_or_builtin(inputs)?;
         scene_hands(scene, phases, grasps, sdf, &hand, p).map_err(StepError::bad_input)
     }
 

@@ -87,6 +87,6 @@ impl Step for Load {
     }
 
     fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        super::preprocess::export_scene(scene, dir)
+        crate::io::export_scene(scene, dir).map_err(StepError::internal)
     }
 }

@@ -12,7 +12,7 @@
 //! Versions: 1 — Jitter, FS, skating ratio; 2 — adds the object row.
 
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::metrics::motion::{foot_skate, jitter, skating_ratio};
+use crate::metrics::motion::{jitter, person_row};
 use crate::metrics::table::{Row, Table};
 use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
@@ -36,15 +36,6 @@ fn default_title() -> String {
 
 /// The column names of the table.
 pub const COLUMNS: [&str; 3] = ["jitter_m_s3", "foot_skate_mm", "skating_ratio_pct"];
-
-/// The metric values of one person: jitter, foot skate, skating ratio in %.
-pub fn person_row(p: &crate::scene::Person, fps: f64) -> [f64; 3] {
-    [
-        jitter(p, fps),
-        foot_skate(p, fps),
-        100.0 * skating_ratio(p, fps),
-    ]
-}
 
 impl Step for Metrics {
     const NAME: &'static str = "metrics";

@@ -1,4 +1,5 @@
-//! Pipeline steps: one file per step, each registered in [`registry`].
+//! Pipeline steps: one file per step, each registered in [`registry`]; [`shared`] holds the
+//! helpers several steps use (no step imports another).
 
 pub mod assemble;
 pub mod baseline;
@@ -17,6 +18,7 @@ pub mod metrics;
 pub mod noise;
 pub mod preprocess;
 pub mod sdf;
+pub mod shared;
 
 use crate::config::{ConfigError, PipelineConfig};
 use crate::graph::{self, Registry};

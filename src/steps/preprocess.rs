@@ -14,7 +14,7 @@
 //! Versions: 1 — first version.
 
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::io::{fsutil, manifest};
+use crate::io::fsutil;
 use crate::motion::object_clean::{CleanParams, clean_object_track};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -53,7 +53,7 @@ impl Step for Preprocess {
     }
 
     fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        let mut files = export_scene(scene, dir)?;
+        let mut files = crate::io::export_scene(scene, dir).map_err(StepError::internal)?;
         let json = serde_json::to_string(&serde_json::json!({
             "fps": scene.fps,
             "frames": scene.frames(),
@@ -65,11 +65,4 @@ impl Step for Preprocess {
         files.push(path);
         Ok(files)
     }
-}
-
-/// Write a scene as `scene.toml` + arrays + mesh under `dir`; returns the files written.
-pub fn export_scene(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-    let manifest_path = crate::io::write_scene(scene, dir, "scene").map_err(StepError::internal)?;
-    let files = manifest::scene_files(&manifest_path).map_err(StepError::internal)?;
-    Ok(files)
 }
