@@ -11,9 +11,9 @@
 use super::RefinedPerson;
 use crate::geom::sdf::SdfGrid;
 use crate::grasp::Grasps;
+use crate::grasp::transition::{SceneHands, TransitionError, TransitionParams, scene_hands};
 use crate::hand::HandModels;
 use crate::motion::contact::{ContactPhases, Hand};
-use crate::motion::transition::{SceneHands, TransitionError, TransitionParams, scene_hands};
 use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, Scene};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};

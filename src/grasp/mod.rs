@@ -10,6 +10,8 @@
 //! - [`refine`]: contact refinement of the settled grasp (coverage pull, vertices kept out).
 //! - [`settle`]: bringing the chosen grasp into contact (palm approach, finger closing).
 //! - [`setup`]: a phase's cylinders, the bad-input checks and fallbacks, the whole scene.
+//! - [`transition`]: the per-frame hand poses of every person between and around the grasps
+//!   (free hand, closing, grasp, opening).
 
 pub mod batch;
 pub mod bench;
@@ -18,6 +20,7 @@ pub mod optimize;
 pub mod refine;
 pub mod settle;
 pub mod setup;
+pub mod transition;
 pub mod types;
 pub mod volume;
 

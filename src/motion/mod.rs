@@ -1,5 +1,6 @@
 //! Motion algorithms: frame-rate conversion, Stage 0 object trajectory cleanup, Stage 1 contact
-//! phases, cylinders and hand transitions.
+//! phases and cylinders (the hand transitions, which read the grasps, live in
+//! [`crate::grasp::transition`]).
 
 pub mod compose;
 pub mod contact;
@@ -9,4 +10,3 @@ pub mod noise;
 pub mod object_clean;
 pub mod resample;
 pub mod smooth;
-pub mod transition;

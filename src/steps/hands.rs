@@ -18,8 +18,8 @@
 use crate::geom::sdf::SdfGrid;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
+use crate::grasp::transition::{SceneHands, TransitionParams, scene_hands};
 use crate::motion::contact::ContactPhases;
-use crate::motion::transition::{SceneHands, TransitionParams, scene_hands};
 use crate::scene::{NUM_HAND_LAYOUT_JOINTS, Scene};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -65,7 +65,7 @@ impl Step for Hands {
         struct Summary<'a> {
             name: &'a str,
             frames: usize,
-            states: &'a [[crate::motion::transition::HandState; 2]],
+            states: &'a [[crate::grasp::transition::HandState; 2]],
             closing: &'a [[f32; 2]],
             pushed_frames: usize,
         }

@@ -56,8 +56,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::{Grasps, PhaseGrasp};
 use crate::geom::sdf::SdfGrid;
-use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, NUM_JOINTS, POSE_DIM, PosedHand, forward};
 use crate::motion::contact::{ContactPhases, Hand};
 use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, Scene};
