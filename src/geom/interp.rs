@@ -217,6 +217,25 @@ pub fn resample_vec3(series: &[Vec3], fps_in: f64, fps_out: f64) -> Vec<Vec3> {
         .collect()
 }
 
+/// Resample a `T × J` row-major array of positions, returning `T' × J`.
+pub fn resample_positions(
+    data: &[Vec3],
+    t: usize,
+    j: usize,
+    fps_in: f64,
+    fps_out: f64,
+) -> Vec<Vec3> {
+    let n = resampled_len(t, fps_in, fps_out);
+    let mut out = vec![Vec3::ZERO; n * j];
+    for joint in 0..j {
+        let track: Vec<DVec3> = (0..t).map(|f| data[f * j + joint].as_dvec3()).collect();
+        for (k, v) in resample_dvec3(&track, fps_in, fps_out).iter().enumerate() {
+            out[k * j + joint] = v.as_vec3();
+        }
+    }
+    out
+}
+
 /// [`resample_dquat`] for `Quat` series.
 pub fn resample_quat(series: &[Quat], fps_in: f64, fps_out: f64) -> Vec<Quat> {
     let d: Vec<DQuat> = series.iter().map(|q| q.as_dquat()).collect();

@@ -10,9 +10,12 @@ use proptest::prelude::*;
 
 use std::collections::BTreeMap;
 
+use super::archive::natural_key;
+use super::floor::percentile;
 use super::*;
 use crate::io::bvh_map::{JointMap, JointSource};
 use crate::io::read_npy_f32;
+use crate::scene::{JOINT_NAMES, NUM_BODY_JOINTS, Person, TOES};
 
 /// `skeleton_cmu38.json` parents.
 const PARENTS: [i64; 38] = [

@@ -27,9 +27,10 @@ use crate::io::bvh::read_bvh;
 use crate::io::bvh_map::JointMap;
 use crate::io::cmu::{
     CMU_CSV_FPS, CmuSkeleton, clip_to_person_grounded, list_clips, read_clip_csv,
-    read_clips_from_tar, resample_person,
+    read_clips_from_tar,
 };
 use crate::io::validate::validate_person;
+use crate::motion::resample::resample_person;
 use crate::scene::{KINEMATIC_CHAINS, NUM_BODY_JOINTS, Person};
 
 /// The frame rate of the prior (SPEC §1, HumanML3D).

@@ -22,7 +22,7 @@ fn fixture_person(file: &str) -> Person {
         joints,
         rotations: None,
     };
-    crate::io::cmu::resample_person(&p, 30.0, PRIOR_FPS)
+    crate::motion::resample::resample_person(&p, 30.0, PRIOR_FPS)
 }
 
 #[test]

@@ -4,9 +4,9 @@
 //! Durations are kept: `T` frames at `fps_in` become [`resample_len`]`(T, fps_in, fps_out)` frames
 //! at `fps_out`, output frame `k` lying at time `k / fps_out` (see [`crate::geom::interp`]).
 
-use glam::{DQuat, DVec3, Quat, Vec3};
+use glam::{DQuat, Quat, Vec3};
 
-use crate::geom::interp::{self, rates_ok};
+use crate::geom::interp::{self, rates_ok, resample_positions};
 use crate::scene::{LocalRotations, ObjectTrack, Person, Pose, Scene};
 
 /// Number of frames after resampling `t` frames from `fps_in` to `fps_out`:
@@ -60,22 +60,6 @@ pub fn resample_scene(scene: &Scene, fps: f64) -> Scene {
     }
 }
 
-/// Resample a `T × J` row-major array of positions, returning `T' × J`.
-fn resample_positions(data: &[Vec3], t: usize, j: usize, fps_in: f64, fps_out: f64) -> Vec<Vec3> {
-    let n = resample_len(t, fps_in, fps_out);
-    let mut out = vec![Vec3::ZERO; n * j];
-    for joint in 0..j {
-        let track: Vec<DVec3> = (0..t).map(|f| data[f * j + joint].as_dvec3()).collect();
-        for (k, v) in interp::resample_dvec3(&track, fps_in, fps_out)
-            .iter()
-            .enumerate()
-        {
-            out[k * j + joint] = v.as_vec3();
-        }
-    }
-    out
-}
-
 /// Resample a `T × J` row-major array of rotations, returning `T' × J`.
 fn resample_rotations(data: &[Quat], t: usize, j: usize, fps_in: f64, fps_out: f64) -> Vec<Quat> {
     let n = resample_len(t, fps_in, fps_out);
@@ -92,8 +76,9 @@ fn resample_rotations(data: &[Quat], t: usize, j: usize, fps_in: f64, fps_out: f
     out
 }
 
-/// Resample one person (joints and, when consistent, local rotations).
-fn resample_person(p: &Person, fps_in: f64, fps_out: f64) -> Person {
+/// Resample one person: joints cubic per joint track, and, when consistent, local rotations
+/// (slerp) and root translations (cubic); a person without rotations keeps none.
+pub fn resample_person(p: &Person, fps_in: f64, fps_out: f64) -> Person {
     let joints = resample_positions(&p.joints, p.frames(), p.num_joints, fps_in, fps_out);
     let rotations = p.rotations.as_ref().and_then(|r| {
         let t = r.root_translation.len();
