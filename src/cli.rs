@@ -380,43 +380,16 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             fps,
             seed,
             out,
-        } => {
-            let layout: crate::motion::compose::Layout = serde_json::from_value(
-                serde_json::Value::String(layout.clone()),
-            )
-            .map_err(|_| Failure {
-                bad_input: true,
-                error: anyhow::anyhow!(
-                    "unknown layout `{layout}`: use side-by-side, front-back, handover or group"
-                ),
-            })?;
-            let mut clips = vec![crate::steps::compose::read_clip(&clip_a, "a")?];
-            if let Some(b) = &clip_b {
-                clips.push(crate::steps::compose::read_clip(b, "b")?);
-            }
-            let m = crate::io::mesh::read_mesh(&mesh, 1.0)?;
-            crate::io::mesh::validate_mesh(&mesh, &m)?;
-            let params = crate::motion::compose::ComposeParams {
-                layout,
-                persons,
-                ..Default::default()
-            };
-            let gt = crate::motion::compose::compose(
-                &clips,
-                fps,
-                &crate::geom::shapes::canonicalize(m, false),
-                &params,
-                seed,
-            )
-            .map_err(|e| Failure {
-                bad_input: true,
-                error: e.into(),
-            })?;
-            std::fs::create_dir_all(&out)?;
-            use crate::graph::Step;
-            let files = crate::steps::compose::Compose::export(&gt, &out)?;
-            print_written(files)
-        }
+        } => compose_cmd(&ComposeCmd {
+            clip_a: &clip_a,
+            clip_b: clip_b.as_deref(),
+            mesh: &mesh,
+            layout: &layout,
+            persons,
+            fps,
+            seed,
+            out: &out,
+        }),
         Command::Glb { scene, out } => {
             let s = crate::io::read_scene(&scene)?;
             crate::io::glb_scene::write_scene_glb(&out, &s, &Default::default())?;
@@ -438,6 +411,47 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             Ok(())
         }
     }
+}
+
+/// The arguments of `mochi compose`.
+struct ComposeCmd<'a> {
+    clip_a: &'a Path,
+    clip_b: Option<&'a Path>,
+    mesh: &'a Path,
+    layout: &'a str,
+    persons: usize,
+    fps: f64,
+    seed: u64,
+    out: &'a Path,
+}
+
+/// `mochi compose`: the `compose` step's own code on plain files, then its export.
+fn compose_cmd(c: &ComposeCmd<'_>) -> Result<(), Failure> {
+    let layout: crate::motion::compose::Layout =
+        serde_json::from_value(serde_json::Value::String(c.layout.to_string())).map_err(|_| {
+            Failure {
+                bad_input: true,
+                error: anyhow::anyhow!(
+                    "unknown layout `{}`: use side-by-side, front-back, handover or group",
+                    c.layout
+                ),
+            }
+        })?;
+    let params = crate::steps::compose::ComposeStepParams {
+        persons: c.persons,
+        clip_fps: c.fps,
+        ..crate::steps::compose::ComposeStepParams::new(layout)
+    };
+    let gt =
+        crate::steps::compose::compose_files(c.clip_a, c.clip_b, Some(c.mesh), &params, c.seed)
+            .map_err(|e| Failure {
+                bad_input: e.kind == graph::FailureKind::BadInput,
+                error: anyhow::Error::from_boxed(e.source),
+            })?;
+    std::fs::create_dir_all(c.out)?;
+    use crate::graph::Step;
+    let files = crate::steps::compose::Compose::export(&gt, c.out)?;
+    print_written(files)
 }
 
 fn print_written(files: Vec<PathBuf>) -> Result<(), Failure> {

@@ -50,6 +50,21 @@ pub struct ComposeStepParams {
 }
 
 impl ComposeStepParams {
+    /// The params of `layout` with every other key at its default (as a pipeline that names
+    /// only `layout`).
+    pub fn new(layout: Layout) -> Self {
+        ComposeStepParams {
+            layout,
+            persons: four(),
+            gap: gap(),
+            grasp_jitter: jitter(),
+            max_frames: None,
+            clip_fps: default_fps(),
+            shape: None,
+            mesh_scale: one(),
+        }
+    }
+
     fn layout_params(&self) -> ComposeParams {
         let ComposeStepParams {
             layout,
@@ -93,6 +108,36 @@ pub fn read_clip(path: &Path, name: &str) -> Result<Person, crate::io::DataError
     Ok(p)
 }
 
+/// The step's work on plain files (also `mochi compose`): read and check the clips, take the
+/// object from the `mesh` file (scaled by `mesh-scale`, checked, brought into the canonical
+/// frame) or else from `shape`, and compose with `seed`. Every failure is bad input.
+pub fn compose_files(
+    clip_a: &Path,
+    clip_b: Option<&Path>,
+    mesh: Option<&Path>,
+    p: &ComposeStepParams,
+    seed: u64,
+) -> Result<GroundTruth, StepError> {
+    let mut clips = vec![read_clip(clip_a, "a").map_err(StepError::bad_input)?];
+    if let Some(f) = clip_b {
+        clips.push(read_clip(f, "b").map_err(StepError::bad_input)?);
+    }
+    let mesh = match (mesh, &p.shape) {
+        (Some(f), _) => {
+            let m = crate::io::mesh::read_mesh(f, p.mesh_scale).map_err(StepError::bad_input)?;
+            crate::io::mesh::validate_mesh(f, &m).map_err(StepError::bad_input)?;
+            crate::geom::shapes::canonicalize(m, false)
+        }
+        (None, Some(shape)) => shape.mesh(),
+        (None, None) => {
+            return Err(StepError::bad_input(
+                "`compose` needs a `mesh` input or a `shape` param",
+            ));
+        }
+    };
+    compose(&clips, p.clip_fps, &mesh, &p.layout_params(), seed).map_err(StepError::bad_input)
+}
+
 impl Step for Compose {
     const NAME: &'static str = "compose";
     const VERSION: u32 = 1;
@@ -125,27 +170,13 @@ impl Step for Compose {
     }
 
     fn run(ctx: &Ctx, p: &ComposeStepParams, inputs: &Inputs) -> Result<GroundTruth, StepError> {
-        let mut clips =
-            vec![read_clip(&inputs.file("clip-a")?.path, "a").map_err(StepError::bad_input)?];
-        if let Some(f) = inputs.optional_file("clip-b") {
-            clips.push(read_clip(&f.path, "b").map_err(StepError::bad_input)?);
-        }
-        let mesh = match (inputs.optional_file("mesh"), &p.shape) {
-            (Some(f), _) => {
-                let m = crate::io::mesh::read_mesh(&f.path, p.mesh_scale)
-                    .map_err(StepError::bad_input)?;
-                crate::io::mesh::validate_mesh(&f.path, &m).map_err(StepError::bad_input)?;
-                crate::geom::shapes::canonicalize(m, false)
-            }
-            (None, Some(shape)) => shape.mesh(),
-            (None, None) => {
-                return Err(StepError::bad_input(
-                    "`compose` needs a `mesh` input or a `shape` param",
-                ));
-            }
-        };
-        compose(&clips, p.clip_fps, &mesh, &p.layout_params(), ctx.seed)
-            .map_err(StepError::bad_input)
+        compose_files(
+            &inputs.file("clip-a")?.path,
+            inputs.optional_file("clip-b").map(|f| f.path.as_path()),
+            inputs.optional_file("mesh").map(|f| f.path.as_path()),
+            p,
+            ctx.seed,
+        )
     }
 
     fn export(gt: &GroundTruth, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
