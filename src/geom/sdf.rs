@@ -1,5 +1,5 @@
-//! Baked signed distance field of an object mesh (SPEC §5 "Object SDF"), plus area-weighted
-//! surface point sampling.
+//! Baked signed distance field of an object mesh (SPEC §5 "Object SDF"). Surface point sampling
+//! is in [`super::surface`].
 //!
 //! # Design: coarse grid + fine narrow-band bricks
 //!
@@ -38,8 +38,6 @@
 //! derivative along the others.
 
 use glam::Vec3;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -520,80 +518,6 @@ fn trilinear(c: &[f32; 8], f: Vec3) -> (f32, Vec3) {
     let dx1 = (c[5] - c[4]) * (1.0 - fy) + (c[7] - c[6]) * fy;
     let dx = dx0 * (1.0 - fz) + dx1 * fz;
     (v, Vec3::new(dx, dy, dz))
-}
-
-/// `n` points on the surface of `mesh`, area-weighted, with the unit normals of their faces
-/// (counter-clockwise = outward); deterministic per `seed`. Faces with invalid indices, non-finite
-/// vertices or zero area are skipped; an empty result means there is no usable face (or `n = 0`).
-pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Vec<(Vec3, Vec3)> {
-    let nv = mesh.vertices.len();
-    let mut tris: Vec<[Vec3; 3]> = Vec::new();
-    let mut cumulative: Vec<f64> = Vec::new();
-    let mut total = 0.0f64;
-    for f in &mesh.faces {
-        if f.iter().any(|&i| i as usize >= nv) {
-            continue;
-        }
-        let t = f.map(|i| mesh.vertices[i as usize]);
-        if t.iter().any(|v| !v.is_finite()) {
-            continue;
-        }
-        let area = 0.5
-            * (t[1].as_dvec3() - t[0].as_dvec3())
-                .cross(t[2].as_dvec3() - t[0].as_dvec3())
-                .length();
-        if !(area > 0.0 && area.is_finite()) {
-            continue;
-        }
-        total += area;
-        tris.push(t);
-        cumulative.push(total);
-    }
-    if tris.is_empty() || n == 0 {
-        return Vec::new();
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| {
-            let target = rng.random::<f64>() * total;
-            let k = cumulative
-                .partition_point(|&c| c <= target)
-                .min(tris.len() - 1);
-            let [a, b, c] = tris[k];
-            let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
-            let s = r1.sqrt();
-            let point = a * (1.0 - s) + b * (s * (1.0 - r2)) + c * (s * r2);
-            let normal = (b - a).cross(c - a).normalize_or(Vec3::Y);
-            (point, normal)
-        })
-        .collect()
-}
-
-/// Microbenchmark: queries per second of [`SdfGrid::sample_with_gradient`] on one thread, over
-/// `n` deterministic pseudo-random points in the grid box (timing only; no assertion on it).
-pub fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
-    let n = n.max(1);
-    let mut rng = ChaCha8Rng::seed_from_u64(0x5df);
-    let (lo, hi) = (grid.origin, grid.upper());
-    let pts: Vec<Vec3> = (0..n)
-        .map(|_| {
-            let t = Vec3::new(rng.random(), rng.random(), rng.random());
-            lo + (hi - lo) * t
-        })
-        .collect();
-    let start = std::time::Instant::now();
-    let mut acc = 0.0f32;
-    for &p in &pts {
-        let (v, g) = grid.sample_with_gradient(std::hint::black_box(p));
-        acc += v + g.x;
-    }
-    std::hint::black_box(acc);
-    let secs = start.elapsed().as_secs_f64();
-    if secs > 0.0 {
-        n as f64 / secs
-    } else {
-        f64::INFINITY
-    }
 }
 
 #[cfg(test)]

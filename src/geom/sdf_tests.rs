@@ -5,6 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
+use crate::geom::surface::sample_surface;
 use crate::io::mesh::read_mesh;
 
 /// The axis-aligned box `[-h, h]³` as 8 vertices and 12 outward triangles.
@@ -397,5 +398,32 @@ fn diag_tmp() {
                 grid.memory_bytes() as f64 / 1e6
             );
         }
+    }
+}
+
+/// Microbenchmark: queries per second of [`SdfGrid::sample_with_gradient`] on one thread, over
+/// `n` deterministic pseudo-random points in the grid box (timing only; no assertion on it).
+fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
+    let n = n.max(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5df);
+    let (lo, hi) = (grid.origin, grid.upper());
+    let pts: Vec<Vec3> = (0..n)
+        .map(|_| {
+            let t = Vec3::new(rng.random(), rng.random(), rng.random());
+            lo + (hi - lo) * t
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let mut acc = 0.0f32;
+    for &p in &pts {
+        let (v, g) = grid.sample_with_gradient(std::hint::black_box(p));
+        acc += v + g.x;
+    }
+    std::hint::black_box(acc);
+    let secs = start.elapsed().as_secs_f64();
+    if secs > 0.0 {
+        n as f64 / secs
+    } else {
+        f64::INFINITY
     }
 }

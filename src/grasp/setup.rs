@@ -39,7 +39,8 @@ use super::settle::SettleParams;
 use super::types::{GraspInit, GraspNote, Grasps, NoteKind};
 use super::volume::SampleGrid;
 use crate::geom::mesh_query::MeshQuery;
-use crate::geom::sdf::{SdfGrid, sample_surface};
+use crate::geom::sdf::SdfGrid;
+use crate::geom::surface::sample_surface;
 use crate::hand::{HandError, HandModels};
 use crate::motion::contact::{ContactPhases, Hand};
 use crate::motion::cylinder::{

@@ -31,7 +31,7 @@ use thiserror::Error;
 
 use super::contact::{contact_coverage, penetration_stats, sample_depths};
 use crate::geom::mesh_query::{MeshQuery, MeshQueryError};
-use crate::geom::sdf::sample_surface;
+use crate::geom::surface::sample_surface;
 use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, POSE_DIM, forward};
 use crate::motion::contact::Hand;
