@@ -11,7 +11,7 @@
 //!
 //! Versions: 1 — first version.
 
-use super::sdf::NoParams;
+use super::shared::NoParams;
 use crate::dno::RefinedPersons;
 use crate::dno::assemble::refined_scene;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};

@@ -2,8 +2,8 @@
 //! helpers several steps use (no step imports another).
 
 pub mod assemble;
-pub mod baseline;
 pub mod bodies;
+pub mod butterworth;
 pub mod compose;
 pub mod contacts;
 pub mod dataset;
@@ -16,9 +16,12 @@ pub mod hands;
 pub mod load;
 pub mod metrics;
 pub mod noise;
+pub mod object_mesh;
 pub mod preprocess;
+pub mod savgol;
 pub mod sdf;
 pub mod shared;
+pub mod table;
 
 use crate::config::{ConfigError, PipelineConfig};
 use crate::graph::{self, Registry};
@@ -40,15 +43,15 @@ pub fn registry() -> Registry {
         .with::<noise::Noise>()
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
-        .with::<sdf::ObjectMesh>()
+        .with::<object_mesh::ObjectMesh>()
         .with::<hand_model::HandModelStep>()
         .with::<grasp::Grasp>()
         .with::<hands::Hands>()
         .with::<hand_metrics::HandMetrics>()
-        .with::<baseline::SavGol>()
-        .with::<baseline::Butterworth>()
+        .with::<savgol::SavGol>()
+        .with::<butterworth::Butterworth>()
         .with::<evaluate::Evaluate>()
-        .with::<evaluate::Concat>()
+        .with::<table::TableStep>()
         .with::<dataset::DatasetStep>()
         .with::<dno::Dno>()
         .with::<bodies::Bodies>()

@@ -16,7 +16,7 @@
 
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
-use crate::scene::{Mesh, Scene};
+use crate::scene::Mesh;
 use serde::{Deserialize, Serialize};
 
 /// The `sdf` step.
@@ -76,35 +76,5 @@ impl Step for Sdf {
             }
         };
         SdfGrid::bake(&mesh, &p.grid).map_err(StepError::bad_input)
-    }
-}
-
-/// The `object-mesh` step: the object mesh of a scene (object frame), as its own value so that
-/// the `sdf` step downstream re-runs only when the mesh itself changes (an unchanged output
-/// stops propagation).
-///
-/// - Inputs: `scene` — a [`Scene`]. Output: its [`Mesh`]. Params: none.
-/// - Key parts: upstream digest, `VERSION`. Export: none.
-///
-/// Versions: 1 — first version.
-pub struct ObjectMesh;
-
-/// Parameters of [`ObjectMesh`] (none).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NoParams {}
-
-impl Step for ObjectMesh {
-    const NAME: &'static str = "object-mesh";
-    const VERSION: u32 = 1;
-    type Params = NoParams;
-    type Output = Mesh;
-
-    fn slots() -> Vec<Slot> {
-        vec![Slot::value::<Scene>("scene")]
-    }
-
-    fn run(_: &Ctx, _: &NoParams, inputs: &Inputs) -> Result<Mesh, StepError> {
-        Ok(inputs.value::<Scene>("scene")?.mesh.clone())
     }
 }

@@ -1,10 +1,14 @@
 //! What several steps share that is not itself a step: the built-in hand as embedded data, the
-//! optional `hand` input with its built-in fallback, and the scene label of a swept node.
+//! optional `hand` input with its built-in fallback, the scene label of a swept node, the
+//! smoothing baselines' param errors, and the params of a step that has none.
 
 use std::borrow::Cow;
 
+use serde::{Deserialize, Serialize};
+
 use crate::graph::{Inputs, StepError};
 use crate::hand::HandModels;
+use crate::motion::smooth::SmoothError;
 
 /// The built-in hand as embedded data of a step that may use it
 /// ([`Step::embedded`](crate::graph::Step::embedded)): editing the committed asset re-runs the
@@ -33,3 +37,16 @@ pub fn scene_label(node: &str) -> String {
         v.trim_end_matches(']').to_string()
     })
 }
+
+/// A smoothing filter's param error as `(key, message)` (`savgol`, `butterworth`).
+pub fn smooth_param_error(e: SmoothError) -> (String, String) {
+    match e {
+        SmoothError::Param { key, message } => (key.to_string(), message),
+        other => (String::new(), other.to_string()),
+    }
+}
+
+/// The parameters of a step that has none (`object-mesh`, `bodies`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
