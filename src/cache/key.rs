@@ -11,7 +11,7 @@
 //! | upstream output digests, by input slot | yes | early cutoff: equal bytes keep dependants valid |
 //! | content digests of files read, by label | yes | labels are slot names or relative paths, never absolute |
 //! | derived seed | only for steps that use randomness | a seed no step reads re-runs nothing |
-//! | backend + precision | only for steps that use the tensor backend | |
+//! | backend + precision | reserved: no step uses the tensor backend yet, so always absent | keeps the encoding (and every key) stable for a step that will |
 //! | node name, pipeline name, paths, mtimes, thread count | no | identity, not content |
 //!
 //! [`KeyParts`] are also stored, readable, beside each entry and as the node's last record, so a
@@ -42,7 +42,7 @@ pub struct KeyParts {
     pub files: Vec<(String, Digest)>,
     /// The derived seed, for steps that use one.
     pub seed: Option<u64>,
-    /// Backend and precision, for steps that use the tensor backend.
+    /// Backend and precision, for a step that uses the tensor backend (none does yet: `None`).
     pub backend: Option<String>,
 }
 

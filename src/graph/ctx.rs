@@ -1,5 +1,5 @@
-//! What a running step gets from the engine besides params and inputs: its derived seed, the
-//! backend label, and progress bars.
+//! What a running step gets from the engine besides params and inputs: its derived seed and
+//! progress bars.
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -9,8 +9,6 @@ pub struct Ctx<'a> {
     pub node: &'a str,
     /// The seed derived for this node from the pipeline seed and the node identity.
     pub seed: u64,
-    /// The tensor backend and precision, e.g. `flex-f32`.
-    pub backend: &'a str,
     pub(crate) progress: Option<&'a MultiProgress>,
 }
 
@@ -20,7 +18,6 @@ impl Ctx<'_> {
         Ctx {
             node,
             seed,
-            backend: crate::backend::DEFAULT_LABEL,
             progress: None,
         }
     }

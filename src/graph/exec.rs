@@ -32,8 +32,6 @@ pub struct RunOptions {
     pub dry_run: bool,
     /// Draw progress bars (on stderr, and only on a terminal).
     pub progress: bool,
-    /// The backend label for steps that use tensors.
-    pub backend: String,
 }
 
 impl RunOptions {
@@ -46,7 +44,6 @@ impl RunOptions {
             force: Vec::new(),
             dry_run: false,
             progress: false,
-            backend: crate::backend::DEFAULT_LABEL.to_string(),
         }
     }
 }
@@ -259,7 +256,7 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
         // Each node's key is computed once, here, and handed to `run_node`.
         let keyed: Vec<(usize, Result<Keyed, EngineError>)> = level
             .par_iter()
-            .map(|&i| (i, key_parts(plan, i, &done, opts, &file_digests)))
+            .map(|&i| (i, key_parts(plan, i, &done, &file_digests)))
             .collect();
         let mut seen = std::collections::HashSet::new();
         let (mut first, mut later) = (Vec::new(), Vec::new());
@@ -392,7 +389,6 @@ fn key_parts(
     plan: &Plan,
     i: usize,
     done: &[Option<Done>],
-    opts: &RunOptions,
     file_digests: &Mutex<HashMap<PathBuf, Digest>>,
 ) -> Result<Keyed, EngineError> {
     let node = &plan.nodes[i];
@@ -444,7 +440,8 @@ fn key_parts(
         inputs,
         files: file_parts,
         seed: step.uses_seed().then_some(node.seed),
-        backend: step.uses_backend().then(|| opts.backend.clone()),
+        // No step uses the tensor backend; the key part stays (absent) so cache keys are stable.
+        backend: None,
     };
     Ok(Keyed {
         parts,
@@ -595,7 +592,6 @@ fn run_node(
     let ctx = Ctx {
         node: &node.name,
         seed: node.seed,
-        backend: &opts.backend,
         progress: multi,
     };
     let (value, bytes) = step

@@ -195,7 +195,7 @@ impl Inputs<'_> {
 /// A pipeline step.
 ///
 /// Implementations are unit structs; everything a run depends on comes in through `params`,
-/// `inputs` and the [`Ctx`] (seed, backend, progress).
+/// `inputs` and the [`Ctx`] (seed, progress).
 pub trait Step: Send + Sync + 'static {
     /// Stable name, used in pipelines and as the cache folder.
     const NAME: &'static str;
@@ -203,8 +203,6 @@ pub trait Step: Send + Sync + 'static {
     const VERSION: u32;
     /// Whether the step draws random numbers (the derived seed then enters the key).
     const USES_SEED: bool = false;
-    /// Whether the step uses the tensor backend (backend + precision then enter the key).
-    const USES_BACKEND: bool = false;
     /// Typed parameters; deserialised from the pipeline with unknown keys rejected.
     type Params: Serialize + DeserializeOwned + Send + Sync + 'static;
     /// The typed output, stored in the cache with bincode.
@@ -269,8 +267,6 @@ pub trait DynStep: Send + Sync {
     fn version(&self) -> u32;
     /// [`Step::USES_SEED`].
     fn uses_seed(&self) -> bool;
-    /// [`Step::USES_BACKEND`].
-    fn uses_backend(&self) -> bool;
     /// [`Step::slots`].
     fn slots(&self) -> Vec<Slot>;
     /// The output type id and name.
@@ -330,9 +326,6 @@ impl<S: Step> DynStep for Typed<S> {
     }
     fn uses_seed(&self) -> bool {
         S::USES_SEED
-    }
-    fn uses_backend(&self) -> bool {
-        S::USES_BACKEND
     }
     fn slots(&self) -> Vec<Slot> {
         S::slots()
