@@ -1,6 +1,7 @@
 //! The tensor backend: burn on the CPU (`flex`) by default, `ndarray` or `wgpu` when compiled in.
 //!
-//! The device is always chosen explicitly (never `Device::default()`, which prefers wgpu).
+//! The one device chooser ([`Backend::device`], [`device_named`]): the device is always chosen
+//! explicitly (never `Device::default()`, which prefers wgpu).
 
 /// The label of the default backend, part of the keys of steps that use tensors.
 pub const DEFAULT_LABEL: &str = "flex-f32";
@@ -31,29 +32,43 @@ impl Backend {
         }
     }
 
-    /// The burn device of this backend, chosen explicitly (never `Device::default()`).
-    ///
-    /// `wgpu` is initialised by the model code that uses it (with a check and a fallback to
-    /// flex, SPEC §10); this function returns the CPU device for it until then.
-    pub fn device(self) -> burn::tensor::Device {
+    /// The burn device of this backend and its label (backend and precision), chosen explicitly
+    /// (never `Device::default()`). `wgpu` must answer a probe (a small sum); when no GPU
+    /// answers, flex is used with a warning.
+    pub fn device(self) -> (burn::tensor::Device, &'static str) {
         match self {
-            Backend::Flex => burn::tensor::Device::flex(),
+            Backend::Flex => (burn::tensor::Device::flex(), DEFAULT_LABEL),
             #[cfg(feature = "ndarray")]
             #[allow(deprecated)]
-            Backend::Ndarray => burn::tensor::Device::ndarray(),
+            Backend::Ndarray => (burn::tensor::Device::ndarray(), "ndarray-f32"),
             #[cfg(feature = "wgpu")]
-            Backend::Wgpu => burn::tensor::Device::flex(),
+            Backend::Wgpu => {
+                let probe = std::panic::catch_unwind(|| {
+                    let d = burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice);
+                    let x = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0], &d);
+                    let _: f32 = x.sum().into_scalar();
+                    d
+                });
+                match probe {
+                    Ok(d) => (d, "wgpu-f32"),
+                    Err(_) => {
+                        tracing::warn!("no wgpu device answered; running on flex (CPU)");
+                        Backend::Flex.device()
+                    }
+                }
+            }
         }
     }
+}
 
-    /// The label hashed into keys: backend and precision.
-    pub fn label(self) -> &'static str {
-        match self {
-            Backend::Flex => DEFAULT_LABEL,
-            #[cfg(feature = "ndarray")]
-            Backend::Ndarray => "ndarray-f32",
-            #[cfg(feature = "wgpu")]
-            Backend::Wgpu => "wgpu-f32",
+/// The device named `name` ([`Backend::parse`]) and its label; a name not compiled in (e.g.
+/// `wgpu` without the `wgpu` feature) falls back to flex with a warning.
+pub fn device_named(name: &str) -> (burn::tensor::Device, &'static str) {
+    match Backend::parse(name) {
+        Some(b) => b.device(),
+        None => {
+            tracing::warn!("backend `{name}` is not built in; running on flex (CPU)");
+            Backend::Flex.device()
         }
     }
 }
@@ -65,12 +80,12 @@ mod tests {
 
     #[test]
     fn flex_device_computes() {
-        let device = Backend::parse("flex").unwrap().device();
+        let (device, label) = Backend::parse("flex").unwrap().device();
         let a = Tensor::<2>::from_floats([[1.0, 2.0], [3.0, 4.0]], &device);
         let sum: f32 = a.clone().matmul(a).sum().into_scalar();
         // [[7, 10], [15, 22]] sums to 54.
         assert_eq!(sum, 54.0);
-        assert_eq!(Backend::Flex.label(), DEFAULT_LABEL);
+        assert_eq!(label, DEFAULT_LABEL);
         assert!(Backend::parse("cuda").is_none());
     }
 }

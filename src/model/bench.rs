@@ -41,7 +41,7 @@ pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
     let target: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.271).cos()).collect();
     let schedule = CosineSchedule::default();
 
-    let device = Backend::Flex.device();
+    let (device, _) = Backend::Flex.device();
     let model = config.init(&device, 0);
     let forward = median(runs, || {
         let x = Tensor::<3>::from_data(TensorData::new(input.clone(), shape), &device);
@@ -142,7 +142,7 @@ mod tests {
         let count = BENCH_FRAMES * config.feature_dim;
         let input: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.618).sin()).collect();
         let schedule = CosineSchedule::default();
-        let ad = Backend::Flex.device().autodiff();
+        let ad = Backend::Flex.device().0.autodiff();
         let model = config.init(&ad, 0).no_grad();
         let (mut fwd, mut bwd) = (Vec::new(), Vec::new());
         for _ in 0..4 {

@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -131,29 +131,6 @@ pub struct TrainSummary {
     pub config: TrainConfig,
 }
 
-/// The device of `backend`: flex, or wgpu when compiled in and a GPU answers (else flex with a
-/// warning). Returned as the autodiff device.
-pub fn training_device(backend: &str) -> (Device, &'static str) {
-    if backend == "wgpu" {
-        #[cfg(feature = "wgpu")]
-        {
-            let probe = std::panic::catch_unwind(|| {
-                let d = Device::wgpu(burn::tensor::DeviceKind::DefaultDevice);
-                let x = Tensor::<1>::from_floats([1.0, 2.0], &d);
-                let _: f32 = x.sum().into_scalar();
-                d
-            });
-            match probe {
-                Ok(d) => return (d.autodiff(), "wgpu-f32"),
-                Err(_) => tracing::warn!("no wgpu device answered; training on flex (CPU)"),
-            }
-        }
-        #[cfg(not(feature = "wgpu"))]
-        tracing::warn!("built without the `wgpu` feature; training on flex (CPU)");
-    }
-    (Device::flex().autodiff(), crate::backend::DEFAULT_LABEL)
-}
-
 /// The training windows grouped by length (ascending).
 fn length_groups(data: &Dataset) -> Vec<Vec<Window>> {
     let mut groups: BTreeMap<usize, Vec<Window>> = BTreeMap::new();
@@ -222,7 +199,8 @@ pub fn train(
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
     let ckpt = opts.out.join("checkpoint");
-    let (device, backend) = training_device(&p.backend);
+    let (device, backend) = crate::backend::device_named(&p.backend);
+    let device = device.autodiff();
     let schedule = CosineSchedule::default();
 
     // Model, EMA, optimizer, step: fresh or from the checkpoint.

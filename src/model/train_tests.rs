@@ -1,6 +1,7 @@
 use super::*;
 use crate::model::dataset::{DatasetParams, build_dataset};
 use crate::model::prior::PriorConfig;
+use burn::tensor::Device;
 
 /// The committed CMU fixtures as 8-frame windows for the tiny model.
 fn tiny_data() -> Dataset {
