@@ -355,52 +355,6 @@ fn report() {
     }
 }
 
-#[test]
-#[ignore]
-fn diag_tmp() {
-    for name in ["stool.ply", "table.ply"] {
-        let mesh = asset(name);
-        let q = MeshQuery::new(&mesh).unwrap();
-        let pts = near_surface(&mesh, 20_000, 0.02, 11);
-        for refine in [4u32, 6, 8] {
-            let grid = SdfGrid::bake(
-                &mesh,
-                &SdfParams {
-                    refine,
-                    max_cells: usize::MAX,
-                    ..SdfParams::default()
-                },
-            )
-            .unwrap();
-            let (mut n, mut big, mut sign, mut inside, mut uns) = (0, 0, 0, 0, 0);
-            for &p in &pts {
-                let d = q.signed_distance(p);
-                if d.abs() >= 0.01 {
-                    continue;
-                }
-                n += 1;
-                let g = grid.sample(p);
-                if (g - d).abs() > 0.001 {
-                    big += 1;
-                    if (g < 0.0) != (d < 0.0) {
-                        sign += 1;
-                    }
-                    if d < 0.0 {
-                        inside += 1;
-                    }
-                    if (g.abs() - d.abs()).abs() <= 0.001 {
-                        uns += 1;
-                    }
-                }
-            }
-            println!(
-                "{name} refine {refine}: n {n} err>1mm {big} sign-mismatch {sign} exact-inside {inside} unsigned-ok {uns} mem {:.1} MB",
-                grid.memory_bytes() as f64 / 1e6
-            );
-        }
-    }
-}
-
 /// Microbenchmark: queries per second of [`SdfGrid::sample_with_gradient`] on one thread, over
 /// `n` deterministic pseudo-random points in the grid box (timing only; no assertion on it).
 fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
