@@ -56,6 +56,7 @@ use glam::{Mat3, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::recover::yaw_quat;
 use super::{
     CONTACT_JOINTS, FACE_JOINTS, FEATURE_DIM, FOOT_CONTACT, LOCAL_VEL, NUM_JOINTS, RAW_OFFSETS,
     RIC, ROOT_LIN_VEL, ROOT_ROT_VEL, ROOT_Y, ROT6D,
@@ -317,13 +318,6 @@ pub fn to_features_with(joints: &[Vec3], config: &FeatureConfig) -> Result<Featu
         data,
         canonical,
     })
-}
-
-/// Quaternion of the root rotation for the half-angle `a`: `(w, x, y, z) = (cos a, 0, sin a, 0)`,
-/// a rotation by `2a` about +y (the HumanML3D `recover_root_rot_pos` convention).
-pub(crate) fn yaw_quat(half_angle: f32) -> Quat {
-    let (s, c) = half_angle.sin_cos();
-    Quat::from_xyzw(0.0, s, 0.0, c)
 }
 
 fn wrap_pi(mut d: f32) -> f32 {

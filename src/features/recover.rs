@@ -15,9 +15,8 @@
 //! Tensor port: `θ = cumsum(shift(ω))`, `x = cumsum(shift(rotate(qinv(r), v)))` along time, then
 //! one broadcast rotation of the `(T', 21, 3)` ric block — all differentiable.
 
-use glam::Vec3;
+use glam::{Quat, Vec3};
 
-use super::humanml::yaw_quat;
 use super::{FEATURE_DIM, NUM_JOINTS, RIC, ROOT_LIN_VEL, ROOT_ROT_VEL, ROOT_Y};
 
 /// Features `(frames, 263)` row-major → joints `(T', 22, 3)` row-major, `T' = frames`.
@@ -55,4 +54,11 @@ pub fn recover_from_ric(features: &[f32], frames: usize) -> Vec<Vec3> {
         }
     }
     out
+}
+
+/// Quaternion of the root rotation for the half-angle `a`: `(w, x, y, z) = (cos a, 0, sin a, 0)`,
+/// a rotation by `2a` about +y (the HumanML3D `recover_root_rot_pos` convention).
+pub(crate) fn yaw_quat(half_angle: f32) -> Quat {
+    let (s, c) = half_angle.sin_cos();
+    Quat::from_xyzw(0.0, s, 0.0, c)
 }

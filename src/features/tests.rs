@@ -229,7 +229,7 @@ fn rot6d_is_identity_at_rest_and_reproduces_bone_directions() {
         let row = f.frame(t).unwrap();
         // HumanML3D convention: every chain starts from the root rotation r_t (world → facing),
         // and the composed rotation maps the raw offset onto the canonical-frame bone.
-        let root = super::humanml::yaw_quat((0..t).map(|k| f.frame(k).unwrap()[0]).sum::<f32>());
+        let root = super::recover::yaw_quat((0..t).map(|k| f.frame(k).unwrap()[0]).sum::<f32>());
         let p = &rec[t * NUM_JOINTS..(t + 1) * NUM_JOINTS];
         for chain in KINEMATIC_CHAINS {
             let mut global = Mat3::from_quat(root);
@@ -245,7 +245,7 @@ fn rot6d_is_identity_at_rest_and_reproduces_bone_directions() {
             }
         }
         // And the IK on recovered joints gives the same local rotations as stored.
-        let root = super::humanml::yaw_quat((0..t).map(|k| f.frame(k).unwrap()[0]).sum::<f32>());
+        let root = super::recover::yaw_quat((0..t).map(|k| f.frame(k).unwrap()[0]).sum::<f32>());
         let local = inverse_kinematics(&rec[t * 22..(t + 1) * 22], root);
         for (j, lq) in local.iter().enumerate().skip(1) {
             let m = Mat3::from_quat(*lq);
