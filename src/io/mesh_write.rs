@@ -144,5 +144,5 @@ fn encode_glb(mesh: &Mesh) -> Result<Vec<u8>, String> {
             }
         ]
     });
-    super::glb_scene::glb_container(&doc, bin)
+    super::glb::glb_container(&doc, bin)
 }

@@ -3,8 +3,10 @@
 //! - [`npy`]: `.npy`/`.npz` float arrays.
 //! - [`bvh`], [`bvh_map`]: BVH motion and its map to the 22 body joints.
 //! - [`mesh`], [`mesh_write`]: OBJ, PLY, STL, glTF/GLB meshes and mesh validation.
+//! - [`glb_scene`]: the animated scene export (`.glb`), on the GLB building blocks of `glb`.
+//! - [`cmu`]: the CMU motion-capture clips (skeleton, floor, CSV, archive, conversion).
 //! - [`validate`]: person and object-pose validation and array conversions.
-//! - [`manifest`], [`manifest_write`]: the scene manifest (TOML).
+//! - [`manifest`], [`manifest_write`]: the scene manifest (TOML) and [`export_scene`].
 //! - [`fsutil`]: atomic writes and path helpers.
 
 pub mod bvh;
@@ -12,6 +14,7 @@ pub mod bvh_map;
 pub mod cmu;
 pub mod error;
 pub mod fsutil;
+mod glb;
 pub mod glb_scene;
 pub mod manifest;
 pub mod manifest_write;
