@@ -7,9 +7,11 @@
 pub mod ctx;
 pub mod exec;
 pub mod plan;
+pub mod report;
 pub mod step;
 
 pub use ctx::Ctx;
-pub use exec::{EngineError, ExecLog, NodeEvent, RunOptions, RunReport, Status, run};
+pub use exec::run;
 pub use plan::{Node, Plan, plan};
+pub use report::{EngineError, ExecLog, NodeEvent, RunOptions, RunReport, Status};
 pub use step::{FailureKind, FileInput, Inputs, Registry, Slot, Step, StepError};
