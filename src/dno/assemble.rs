@@ -11,8 +11,8 @@
 use super::RefinedPerson;
 use crate::geom::sdf::SdfGrid;
 use crate::grasp::Grasps;
+use crate::grasp::transition::{SceneHands, TransitionError, TransitionParams, scene_hands};
 use crate::hand::HandModels;
-use crate::motion::transition::{SceneHands, TransitionError, TransitionParams, scene_hands};
 use crate::scene::Hand;
 use crate::scene::phases::ContactPhases;
 use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Person, Scene};

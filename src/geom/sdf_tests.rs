@@ -5,6 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
+use crate::geom::surface::sample_surface;
 use crate::io::mesh::read_mesh;
 
 /// The axis-aligned box `[-h, h]³` as 8 vertices and 12 outward triangles.
@@ -354,48 +355,29 @@ fn report() {
     }
 }
 
-#[test]
-#[ignore]
-fn diag_tmp() {
-    for name in ["stool.ply", "table.ply"] {
-        let mesh = asset(name);
-        let q = MeshQuery::new(&mesh).unwrap();
-        let pts = near_surface(&mesh, 20_000, 0.02, 11);
-        for refine in [4u32, 6, 8] {
-            let grid = SdfGrid::bake(
-                &mesh,
-                &SdfParams {
-                    refine,
-                    max_cells: usize::MAX,
-                    ..SdfParams::default()
-                },
-            )
-            .unwrap();
-            let (mut n, mut big, mut sign, mut inside, mut uns) = (0, 0, 0, 0, 0);
-            for &p in &pts {
-                let d = q.signed_distance(p);
-                if d.abs() >= 0.01 {
-                    continue;
-                }
-                n += 1;
-                let g = grid.sample(p);
-                if (g - d).abs() > 0.001 {
-                    big += 1;
-                    if (g < 0.0) != (d < 0.0) {
-                        sign += 1;
-                    }
-                    if d < 0.0 {
-                        inside += 1;
-                    }
-                    if (g.abs() - d.abs()).abs() <= 0.001 {
-                        uns += 1;
-                    }
-                }
-            }
-            println!(
-                "{name} refine {refine}: n {n} err>1mm {big} sign-mismatch {sign} exact-inside {inside} unsigned-ok {uns} mem {:.1} MB",
-                grid.memory_bytes() as f64 / 1e6
-            );
-        }
+/// Microbenchmark: queries per second of [`SdfGrid::sample_with_gradient`] on one thread, over
+/// `n` deterministic pseudo-random points in the grid box (timing only; no assertion on it).
+fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
+    let n = n.max(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5df);
+    let (lo, hi) = (grid.origin, grid.upper());
+    let pts: Vec<Vec3> = (0..n)
+        .map(|_| {
+            let t = Vec3::new(rng.random(), rng.random(), rng.random());
+            lo + (hi - lo) * t
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let mut acc = 0.0f32;
+    for &p in &pts {
+        let (v, g) = grid.sample_with_gradient(std::hint::black_box(p));
+        acc += v + g.x;
+    }
+    std::hint::black_box(acc);
+    let secs = start.elapsed().as_secs_f64();
+    if secs > 0.0 {
+        n as f64 / secs
+    } else {
+        f64::INFINITY
     }
 }

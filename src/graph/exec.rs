@@ -6,190 +6,16 @@
 
 use super::ctx::{Ctx, bar_style};
 use super::plan::{Node, Plan};
-use super::step::{AnyValue, FailureKind, FileInput, Inputs, StepError};
+use super::report::{EngineError, ExecLog, NodeEvent, RunOptions, RunReport, Status};
+use super::step::{AnyValue, FileInput, Inputs, StepError};
 use crate::cache::{Change, Digest, KeyParts, Lookup, Store};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget};
 use rayon::prelude::*;
-use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
-
-/// Options of one run.
-#[derive(Clone, Debug)]
-pub struct RunOptions {
-    /// The cache root.
-    pub cache_dir: PathBuf,
-    /// Where exported outputs go.
-    pub out_dir: PathBuf,
-    /// Worker threads (`None`: rayon's default).
-    pub jobs: Option<usize>,
-    /// Step ids or kinds whose nodes re-run even when cached.
-    pub force: Vec<String>,
-    /// Plan and look up only; run and write nothing.
-    pub dry_run: bool,
-    /// Draw progress bars (on stderr, and only on a terminal).
-    pub progress: bool,
-    /// The backend label for steps that use tensors.
-    pub backend: String,
-}
-
-impl RunOptions {
-    /// Defaults: the given cache and out dirs, no forcing, progress off.
-    pub fn new(cache_dir: impl Into<PathBuf>, out_dir: impl Into<PathBuf>) -> Self {
-        RunOptions {
-            cache_dir: cache_dir.into(),
-            out_dir: out_dir.into(),
-            jobs: None,
-            force: Vec::new(),
-            dry_run: false,
-            progress: false,
-            backend: crate::backend::DEFAULT_LABEL.to_string(),
-        }
-    }
-}
-
-/// What happened to one node.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Status {
-    /// Its output came from the cache.
-    Hit,
-    /// It ran.
-    Ran,
-    /// Dry run: it would come from the cache.
-    WouldHit,
-    /// Dry run: it would run.
-    WouldRun,
-    /// It was not run because an upstream node failed.
-    Skipped,
-    /// It failed.
-    Failed,
-}
-
-/// One line of the execution log.
-#[derive(Clone, Debug, Serialize)]
-pub struct NodeEvent {
-    /// The node name.
-    pub node: String,
-    /// The step kind.
-    pub step: String,
-    /// What happened.
-    pub status: Status,
-    /// Why it ran (empty for hits).
-    #[serde(serialize_with = "ser_changes")]
-    pub reasons: Vec<Change>,
-    /// The node key, when known.
-    pub key: Option<Digest>,
-    /// The output digest, when known.
-    pub output: Option<Digest>,
-    /// Wall time of the run or lookup, seconds (not part of any output).
-    pub seconds: f64,
-}
-
-fn ser_changes<S: serde::Serializer>(v: &[Change], s: S) -> Result<S::Ok, S::Error> {
-    s.collect_seq(v.iter().map(ToString::to_string))
-}
-
-/// The execution log of a run, in plan order.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct ExecLog {
-    /// One event per node.
-    pub events: Vec<NodeEvent>,
-}
-
-impl ExecLog {
-    /// Names of the nodes with `status`, in plan order.
-    pub fn with_status(&self, status: Status) -> Vec<&str> {
-        self.events
-            .iter()
-            .filter(|e| e.status == status)
-            .map(|e| e.node.as_str())
-            .collect()
-    }
-
-    /// Names of the nodes that ran.
-    pub fn ran(&self) -> Vec<&str> {
-        self.with_status(Status::Ran)
-    }
-
-    /// Names of the nodes served from the cache.
-    pub fn hits(&self) -> Vec<&str> {
-        self.with_status(Status::Hit)
-    }
-}
-
-/// An error of a run.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    /// A node failed.
-    #[error("step `{node}` failed: {source}")]
-    Step {
-        /// The node name.
-        node: String,
-        /// The step's error.
-        #[source]
-        source: StepError,
-        /// The log up to the failure.
-        log: Box<ExecLog>,
-    },
-    /// A file input could not be read.
-    #[error("node `{node}`: cannot read input `{label}` at `{path}`: {source}")]
-    File {
-        /// The node name.
-        node: String,
-        /// The input label.
-        label: String,
-        /// The path.
-        path: PathBuf,
-        /// The OS error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Exporting an output failed.
-    #[error("writing the outputs of `{node}` to `{dir}` failed: {source}")]
-    Export {
-        /// The node name.
-        node: String,
-        /// The folder.
-        dir: PathBuf,
-        /// The step's error.
-        #[source]
-        source: StepError,
-    },
-    /// The worker pool could not be built.
-    #[error("cannot start {jobs} worker threads: {message}")]
-    Pool {
-        /// Threads asked for.
-        jobs: usize,
-        /// The reason.
-        message: String,
-    },
-}
-
-impl EngineError {
-    /// Whether the user's input is at fault.
-    pub fn is_bad_input(&self) -> bool {
-        match self {
-            EngineError::Step { source, .. } => source.kind == FailureKind::BadInput,
-            EngineError::File { .. } => true,
-            EngineError::Export { .. } | EngineError::Pool { .. } => false,
-        }
-    }
-}
-
-/// The result of a successful run.
-#[derive(Debug)]
-pub struct RunReport {
-    /// The execution log.
-    pub log: ExecLog,
-    /// Files written under the out dir, relative to it, sorted.
-    pub exported: Vec<PathBuf>,
-    /// Wall time of the whole run, seconds.
-    pub seconds: f64,
-}
 
 type NodeResult = Result<(Done, NodeEvent), EngineError>;
 
@@ -259,7 +85,7 @@ fn run_inner(plan: &Plan, opts: &RunOptions) -> Result<RunReport, EngineError> {
         // Each node's key is computed once, here, and handed to `run_node`.
         let keyed: Vec<(usize, Result<Keyed, EngineError>)> = level
             .par_iter()
-            .map(|&i| (i, key_parts(plan, i, &done, opts, &file_digests)))
+            .map(|&i| (i, key_parts(plan, i, &done, &file_digests)))
             .collect();
         let mut seen = std::collections::HashSet::new();
         let (mut first, mut later) = (Vec::new(), Vec::new());
@@ -392,7 +218,6 @@ fn key_parts(
     plan: &Plan,
     i: usize,
     done: &[Option<Done>],
-    opts: &RunOptions,
     file_digests: &Mutex<HashMap<PathBuf, Digest>>,
 ) -> Result<Keyed, EngineError> {
     let node = &plan.nodes[i];
@@ -444,7 +269,8 @@ fn key_parts(
         inputs,
         files: file_parts,
         seed: step.uses_seed().then_some(node.seed),
-        backend: step.uses_backend().then(|| opts.backend.clone()),
+        // No step uses the tensor backend; the key part stays (absent) so cache keys are stable.
+        backend: None,
     };
     Ok(Keyed {
         parts,
@@ -595,7 +421,6 @@ fn run_node(
     let ctx = Ctx {
         node: &node.name,
         seed: node.seed,
-        backend: &opts.backend,
         progress: multi,
     };
     let (value, bytes) = step

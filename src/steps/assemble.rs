@@ -21,7 +21,7 @@ use crate::geom::sdf::SdfGrid;
 use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
-use crate::motion::transition::TransitionParams;
+use crate::grasp::transition::TransitionParams;
 use crate::scene::Scene;
 use crate::scene::phases::ContactPhases;
 use std::fmt::Write as _;
@@ -37,7 +37,7 @@ impl Step for Assemble {
     type Output = Assembled;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -59,12 +59,12 @@ impl Step for Assemble {
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let grasps = inputs.value::<Grasps>("grasps")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let hand = super::shared::hands_or_builtin(inputs)?;
         assemble(bodies, phases, grasps, sdf, &hand, p).map_err(StepError::bad_input)
     }
 
     fn export(a: &Assembled, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        let mut out = super::preprocess::export_scene(&a.scene, dir)?;
+        let mut out = crate::io::export_scene(&a.scene, dir).map_err(StepError::internal)?;
         for (i, h) in a.hands.persons.iter().enumerate() {
             let path = dir.join(format!("hands_{i}.npy"));
             crate::io::npy::write_npy_f32(&path, &[h.frames, 2, 51], &h.hands)

@@ -11,7 +11,7 @@
 //!
 //! Versions: 1 — first version.
 
-use super::sdf::NoParams;
+use super::shared::NoParams;
 use crate::dno::RefinedPersons;
 use crate::dno::assemble::refined_scene;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
@@ -46,6 +46,6 @@ impl Step for Bodies {
     }
 
     fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        super::preprocess::export_scene(scene, dir)
+        crate::io::export_scene(scene, dir).map_err(StepError::internal)
     }
 }

@@ -13,11 +13,11 @@
 //!
 //! Versions: 1 — first version.
 
-use super::metrics::person_row;
 use crate::geom::mesh_query::MeshQuery;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::metrics::collision::inter_penetration;
 use crate::metrics::contact::{ContactScores, person_contacts};
+use crate::metrics::motion::person_row;
 use crate::metrics::pose::scene_pose_errors;
 use crate::metrics::table::{Row, Table};
 use crate::motion::compose::GroundTruth;
@@ -46,14 +46,6 @@ pub const COLUMNS: [&str; 10] = [
     "contact_recall",
     "contact_f1",
 ];
-
-/// The scene label of a (possibly swept) node name: `evaluate[layout=x]` → `layout=x`, an
-/// unswept node keeps its name.
-pub fn scene_label(node: &str) -> String {
-    node.split_once('[').map_or(node.to_string(), |(_, v)| {
-        v.trim_end_matches(']').to_string()
-    })
-}
 
 /// One row of values for `scene` against `truth`.
 pub fn evaluate_scene(
@@ -125,7 +117,7 @@ impl Step for Evaluate {
     fn run(ctx: &Ctx, _: &EvaluateParams, inputs: &Inputs) -> Result<Table, StepError> {
         let truth = inputs.value::<GroundTruth>("truth")?;
         let query = MeshQuery::new(&truth.scene.mesh).map_err(StepError::bad_input)?;
-        let scene_label = scene_label(ctx.node);
+        let scene_label = super::shared::scene_label(ctx.node);
         let mut rows = vec![Row {
             label: vec![
                 ("scene".into(), scene_label.clone()),
@@ -154,58 +146,5 @@ impl Step for Evaluate {
         table
             .write_all(dir, "evaluation")
             .map_err(StepError::internal)
-    }
-}
-
-/// The `table` step: concatenates the rows of many tables with the same columns.
-///
-/// - Inputs: `tables` — gathers [`Table`]s. Output: one [`Table`]. Params: `title`.
-/// - Export: `<stem>.md|csv|json` with `stem` = `table`.
-///
-/// Versions: 1 — first version.
-pub struct Concat;
-
-/// Parameters of [`Concat`].
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConcatParams {
-    /// The title of the merged table.
-    pub title: String,
-}
-
-impl Step for Concat {
-    const NAME: &'static str = "table";
-    const VERSION: u32 = 1;
-    type Params = ConcatParams;
-    type Output = Table;
-
-    fn slots() -> Vec<Slot> {
-        vec![Slot::many::<Table>("tables")]
-    }
-
-    fn run(_: &Ctx, p: &ConcatParams, inputs: &Inputs) -> Result<Table, StepError> {
-        let tables = inputs.many::<Table>("tables")?;
-        let columns = tables
-            .first()
-            .map(|(_, t)| t.columns.clone())
-            .unwrap_or_default();
-        let mut rows = Vec::new();
-        for (node, t) in tables {
-            if t.columns != columns {
-                return Err(StepError::bad_input(format!(
-                    "table `{node}` has other columns than the first one"
-                )));
-            }
-            rows.extend(t.rows.iter().cloned());
-        }
-        Ok(Table {
-            title: p.title.clone(),
-            columns,
-            rows,
-        })
-    }
-
-    fn export(table: &Table, dir: &Path) -> Result<Vec<PathBuf>, StepError> {
-        table.write_all(dir, "table").map_err(StepError::internal)
     }
 }

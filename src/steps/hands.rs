@@ -19,7 +19,7 @@ use crate::geom::sdf::SdfGrid;
 use crate::graph::step::ParamError;
 use crate::graph::{Ctx, Inputs, Slot, Step, StepError};
 use crate::grasp::Grasps;
-use crate::motion::transition::{SceneHands, TransitionParams, scene_hands};
+use crate::grasp::transition::{SceneHands, TransitionParams, scene_hands};
 use crate::scene::phases::ContactPhases;
 use crate::scene::{NUM_HAND_LAYOUT_JOINTS, Scene};
 use serde::Serialize;
@@ -35,7 +35,7 @@ impl Step for Hands {
     type Output = SceneHands;
 
     fn embedded() -> Vec<(&'static str, &'static [u8])> {
-        super::hand_model::builtin_hand_data()
+        super::shared::builtin_hand_data()
     }
 
     fn slots() -> Vec<Slot> {
@@ -57,7 +57,7 @@ impl Step for Hands {
         let phases = inputs.value::<ContactPhases>("contacts")?;
         let grasps = inputs.value::<Grasps>("grasps")?;
         let sdf = inputs.value::<SdfGrid>("sdf")?;
-        let hand = super::hand_model::hands_or_builtin(inputs)?;
+        let hand = super::shared::hands_or_builtin(inputs)?;
         scene_hands(scene, phases, grasps, sdf, &hand, p).map_err(StepError::bad_input)
     }
 
@@ -66,7 +66,7 @@ impl Step for Hands {
         struct Summary<'a> {
             name: &'a str,
             frames: usize,
-            states: &'a [[crate::motion::transition::HandState; 2]],
+            states: &'a [[crate::grasp::transition::HandState; 2]],
             closing: &'a [[f32; 2]],
             pushed_frames: usize,
         }

@@ -1,8 +1,9 @@
-//! Pipeline steps: one file per step, each registered in [`registry`].
+//! Pipeline steps: one file per step, each registered in [`registry`]; [`shared`] holds the
+//! helpers several steps use (no step imports another).
 
 pub mod assemble;
-pub mod baseline;
 pub mod bodies;
+pub mod butterworth;
 pub mod compose;
 pub mod contacts;
 pub mod dataset;
@@ -15,10 +16,22 @@ pub mod hands;
 pub mod load;
 pub mod metrics;
 pub mod noise;
+pub mod object_mesh;
 pub mod preprocess;
+pub mod savgol;
 pub mod sdf;
+pub mod shared;
+pub mod table;
 
-use crate::graph::Registry;
+use crate::config::{ConfigError, PipelineConfig};
+use crate::graph::{self, Registry};
+use std::path::Path;
+
+/// Load and plan a pipeline with the registered steps.
+pub fn load_plan(path: &Path) -> Result<graph::Plan, ConfigError> {
+    let cfg = PipelineConfig::load(path)?;
+    graph::plan(cfg, &registry())
+}
 
 /// Every step a pipeline may name.
 pub fn registry() -> Registry {
@@ -30,15 +43,15 @@ pub fn registry() -> Registry {
         .with::<noise::Noise>()
         .with::<contacts::Contacts>()
         .with::<sdf::Sdf>()
-        .with::<sdf::ObjectMesh>()
+        .with::<object_mesh::ObjectMesh>()
         .with::<hand_model::HandModelStep>()
         .with::<grasp::Grasp>()
         .with::<hands::Hands>()
         .with::<hand_metrics::HandMetrics>()
-        .with::<baseline::SavGol>()
-        .with::<baseline::Butterworth>()
+        .with::<savgol::SavGol>()
+        .with::<butterworth::Butterworth>()
         .with::<evaluate::Evaluate>()
-        .with::<evaluate::Concat>()
+        .with::<table::TableStep>()
         .with::<dataset::DatasetStep>()
         .with::<dno::Dno>()
         .with::<bodies::Bodies>()

@@ -58,11 +58,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::{Grasps, PhaseGrasp};
 use crate::geom::sdf::SdfGrid;
 use crate::graph::step::{
     ParamError, check_count, check_non_negative, check_positive, check_range,
 };
-use crate::grasp::{Grasps, PhaseGrasp};
 use crate::hand::{HandAsset, HandError, HandModels, NUM_JOINTS, POSE_DIM, PosedHand, forward};
 use crate::scene::phases::ContactPhases;
 use crate::scene::{
