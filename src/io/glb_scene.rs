@@ -3,10 +3,11 @@
 //!
 //! Layout of the file:
 //! - one root node per person (`<name>`), no transform, whose children are
-//!   - one node per bone of [`KINEMATIC_CHAINS`] (`<name>/<parent>-<child>`), holding a unit
+//!   - one node per bone of [`crate::scene::bones`] (`<name>/<parent>-<child>`: the body's
+//!     kinematic chains, and the finger bones for 52-joint persons), holding a unit
 //!     cylinder (radius 1, from `y = 0` to `y = 1`) animated with translation, rotation and scale
 //!     so that it spans its two joints every frame,
-//!   - one node per body joint (`<name>/<joint>`), a sphere animated with translation,
+//!   - one node per joint (`<name>/<joint>`, 22 or 52), a sphere animated with translation,
 //!   - with [`GlbSceneOptions::contacts`], one red sphere per wrist (`<name>/contact_left`,
 //!     `<name>/contact_right`) whose scale is stepped to 0 in frames without contact;
 //! - one `object` node with the object mesh, animated with the object poses.
@@ -23,7 +24,7 @@ use super::DataError;
 use super::fsutil::write_atomic;
 use super::glb::{ARRAY_BUFFER, Bin, add_shape, cylinder, glb_container, linear_rgba, sphere};
 use crate::display::{CONTACT_COLOR_SRGB, contact_wrists, person_color};
-use crate::scene::{JOINT_NAMES, KINEMATIC_CHAINS, NUM_BODY_JOINTS, Scene, WRISTS};
+use crate::scene::{NUM_BODY_JOINTS, NUM_HAND_LAYOUT_JOINTS, Scene, WRISTS, bones, joint_name};
 
 /// Options of [`write_scene_glb`].
 #[derive(Clone, Copy, Debug)]
@@ -49,13 +50,6 @@ impl Default for GlbSceneOptions<'_> {
             contact_radius: 0.05,
         }
     }
-}
-
-/// The bones of [`KINEMATIC_CHAINS`] as `(parent, child)` joint pairs, chain by chain.
-pub fn bones() -> impl Iterator<Item = (usize, usize)> {
-    KINEMATIC_CHAINS
-        .iter()
-        .flat_map(|chain| chain.windows(2).map(|w| (w[0], w[1])))
 }
 
 /// Write `scene` as an animated binary glTF 2.0 (see the module documentation).
@@ -294,7 +288,7 @@ pub(crate) fn encode_scene_glb(
         roots.push(root);
         let mut children = Vec::new();
 
-        for (a, b) in bones() {
+        for (a, b) in bones(p.num_joints) {
             let mut tr = Vec::with_capacity(frames);
             let mut rot = Vec::with_capacity(frames);
             let mut sc = Vec::with_capacity(frames);
@@ -321,7 +315,7 @@ pub(crate) fn encode_scene_glb(
             }
             let node = nodes.len();
             nodes.push(json!({
-                "name": format!("{}/{}-{}", p.name, JOINT_NAMES[a], JOINT_NAMES[b]),
+                "name": format!("{}/{}-{}", p.name, joint_name(a), joint_name(b)),
                 "mesh": 2 * i,
                 "translation": tr[0], "rotation": rot[0], "scale": sc[0]
             }));
@@ -334,7 +328,7 @@ pub(crate) fn encode_scene_glb(
             animate(node, "scale", out, false);
         }
 
-        for (j, name) in JOINT_NAMES.iter().enumerate() {
+        for (j, name) in (0..p.num_joints.min(NUM_HAND_LAYOUT_JOINTS)).map(|j| (j, joint_name(j))) {
             let tr: Vec<[f32; 3]> = (0..frames).map(|t| p.joint(t, j).to_array()).collect();
             let node = nodes.len();
             nodes.push(json!({

@@ -101,8 +101,18 @@ fn node_named<'a>(doc: &'a gltf::Document, names: &[String], name: &str) -> gltf
 
 #[test]
 fn bone_list_covers_the_kinematic_chains() {
-    assert_eq!(bones().count(), BONES);
-    assert!(bones().all(|(a, b)| a < NUM_BODY_JOINTS && b < NUM_BODY_JOINTS));
+    assert_eq!(crate::scene::bones(22).len(), BONES);
+    assert!(
+        crate::scene::bones(22)
+            .iter()
+            .all(|&(a, b)| a < NUM_BODY_JOINTS && b < NUM_BODY_JOINTS)
+    );
+    // The 52-joint layout adds 3 bones per finger, each ending at a finger joint.
+    let hand = crate::scene::bones(52);
+    assert_eq!(hand.len(), BONES + 30);
+    assert!(hand[BONES..].iter().all(|&(_, b)| (22..52).contains(&b)));
+    assert_eq!(crate::scene::joint_name(22), "left_index1");
+    assert_eq!(crate::scene::joint_name(51), "right_thumb3");
 }
 
 #[test]

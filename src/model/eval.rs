@@ -30,7 +30,7 @@ use crate::features::{Normalizer, recover_from_ric};
 use crate::metrics::motion::{foot_skate, jitter, skating_ratio};
 use crate::metrics::pose::mpjpe_cm;
 use crate::metrics::table::Table;
-use crate::scene::{KINEMATIC_CHAINS, NUM_BODY_JOINTS, Person};
+use crate::scene::{NUM_BODY_JOINTS, Person};
 
 /// The frame rate of everything here.
 const FPS: f64 = 20.0;
@@ -147,14 +147,6 @@ fn round_trip_mpjpe(
     (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64)
 }
 
-/// Kinematic-chain bones as joint pairs.
-fn bones() -> Vec<(usize, usize)> {
-    KINEMATIC_CHAINS
-        .iter()
-        .flat_map(|c| c.windows(2).map(|p| (p[0], p[1])))
-        .collect()
-}
-
 /// Summary numbers of a set of motions.
 struct SetStats {
     mean_bone: Vec<f64>,
@@ -166,7 +158,7 @@ struct SetStats {
 }
 
 fn set_stats(motions: &[Person]) -> SetStats {
-    let bones = bones();
+    let bones: Vec<(usize, usize)> = crate::scene::body_bones().collect();
     let mut sum = vec![0.0; bones.len()];
     let mut count = 0usize;
     let mut std_sum = 0.0;

@@ -50,6 +50,45 @@ pub const KINEMATIC_CHAINS: [&[usize]; 5] = [
     &[9, 13, 16, 18, 20],
 ];
 
+/// The fingers of the 52-joint layout in MANO order; each has 3 joints (base, middle, tip side).
+pub const FINGER_NAMES: [&str; 5] = ["index", "middle", "pinky", "ring", "thumb"];
+
+/// The bones of [`KINEMATIC_CHAINS`] as `(parent, child)` joint pairs, chain by chain.
+pub fn body_bones() -> impl Iterator<Item = (usize, usize)> {
+    KINEMATIC_CHAINS
+        .iter()
+        .flat_map(|chain| chain.windows(2).map(|w| (w[0], w[1])))
+}
+
+/// The bones of a person with `num_joints` joints per frame: the body's, then for the 52-joint
+/// layout each hand's fingers (wrist → joint 1 → 2 → 3 of every finger, left hand first).
+pub fn bones(num_joints: usize) -> Vec<(usize, usize)> {
+    let mut out: Vec<(usize, usize)> = body_bones().collect();
+    if num_joints >= NUM_HAND_LAYOUT_JOINTS {
+        for (side, wrist) in WRISTS.iter().enumerate() {
+            for finger in 0..FINGER_NAMES.len() {
+                let base = NUM_BODY_JOINTS + 15 * side + 3 * finger;
+                out.extend([(*wrist, base), (base, base + 1), (base + 1, base + 2)]);
+            }
+        }
+    }
+    out
+}
+
+/// The name of joint `j` of the 52-joint layout: a body joint's HumanML3D name, or e.g.
+/// `left_index1` / `right_thumb3`.
+pub fn joint_name(j: usize) -> String {
+    match j.checked_sub(NUM_BODY_JOINTS) {
+        None => JOINT_NAMES[j].to_string(),
+        Some(k) => format!(
+            "{}_{}{}",
+            if k < 15 { "left" } else { "right" },
+            FINGER_NAMES[(k % 15) / 3],
+            k % 3 + 1
+        ),
+    }
+}
+
 /// Joint indices by name (HumanML3D order, the names of [`JOINT_NAMES`]).
 pub const PELVIS: usize = 0;
 pub const LEFT_HIP: usize = 1;
