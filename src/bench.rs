@@ -280,8 +280,8 @@ fn dno(args: &BenchArgs) -> anyhow::Result<BenchResult> {
         warmup: 1,
         ..full.clone()
     };
-    let step = bench_dno(&prior, &short);
-    let window = bench_dno(&prior, &full);
+    let step = bench_dno(&prior, &short)?;
+    let window = bench_dno(&prior, &full)?;
     Ok(BenchResult {
         name: "dno".into(),
         median_s: window.window_s,

@@ -61,7 +61,10 @@ pub struct DnoFigures {
 }
 
 /// Time one window of `p.steps` steps (window 120 at 20 fps) through `prior`.
-pub fn bench_dno(prior: &PriorParts, p: &DnoParams) -> DnoFigures {
+pub fn bench_dno(
+    prior: &PriorParts,
+    p: &DnoParams,
+) -> Result<DnoFigures, super::optimise::OptimiseError> {
     let n = p.window;
     let a = synthetic_walk("a", n + 1, p.fps as f32, 0.0);
     let b = synthetic_walk("b", n + 1, p.fps as f32, 0.6);
@@ -101,7 +104,7 @@ pub fn bench_dno(prior: &PriorParts, p: &DnoParams) -> DnoFigures {
             s.push(Instant::now());
         }
     };
-    let _ = optimise_window(Some(prior), &a.joints, &targets, p, 0, &tick);
+    optimise_window(Some(prior), &a.joints, &targets, p, 0, &tick)?;
     let window_s = start.elapsed().as_secs_f64();
     let stamps = stamps.into_inner().unwrap_or_default();
     // Step i's time is stamps[i+1] − stamps[i]; the first interval also holds the inversion.
@@ -111,9 +114,9 @@ pub fn bench_dno(prior: &PriorParts, p: &DnoParams) -> DnoFigures {
         .map(|w| (w[1] - w[0]).as_secs_f64())
         .collect();
     steps.sort_by(f64::total_cmp);
-    DnoFigures {
+    Ok(DnoFigures {
         step_s: steps.get(steps.len() / 2).copied().unwrap_or(window_s),
         window_s,
         steps: p.steps,
-    }
+    })
 }

@@ -120,10 +120,9 @@ fn through_prior(
         });
     }
     let canonical = feats.canonical;
-    let (to_world, to_canonical) = (
-        Quat::from_rotation_y(canonical.yaw),
-        Quat::from_rotation_y(-canonical.yaw),
-    );
+    // The world → canonical rotation carries the joint gradient back (to_world is a rotation
+    // about y plus a translation).
+    let to_canonical = Quat::from_rotation_y(-canonical.yaw);
     let mut x0 = feats.data.clone();
     prior.stats.normalise(&mut x0)?;
     let schedule = CosineSchedule::default();
@@ -197,7 +196,6 @@ fn through_prior(
         });
         tick();
     }
-    let _ = to_world;
     let (_, joints) = decode(chain.forward(&z));
     log.push(final_record(&joints, targets, p));
     Ok(WindowResult { joints, log })
