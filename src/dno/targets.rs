@@ -60,21 +60,16 @@ impl Track {
     }
 }
 
-/// The object poses at `fps` (slerp/Catmull-Rom like the scene resampler), `frames` long.
+/// The object poses at `fps` ([`crate::motion::resample::resample_object`]), held at the last pose
+/// to `frames` long.
 fn object_at(track: &ObjectTrack, fps_in: f64, fps: f64, frames: usize) -> Vec<Pose> {
-    let t: Vec<Vec3> = track.poses.iter().map(|p| p.translation).collect();
-    let r: Vec<glam::Quat> = track.poses.iter().map(|p| p.rotation).collect();
-    let t = crate::geom::interp::resample_vec3(&t, fps_in, fps);
-    let r = crate::geom::interp::resample_quat(&r, fps_in, fps);
-    (0..frames)
-        .map(|k| {
-            let i = k.min(t.len().saturating_sub(1));
-            Pose {
-                rotation: r.get(i).copied().unwrap_or_default(),
-                translation: t.get(i).copied().unwrap_or_default(),
-            }
-        })
-        .collect()
+    let mut poses = crate::motion::resample::resample_object(track, fps_in, fps).poses;
+    let last = poses.last().copied().unwrap_or(Pose {
+        rotation: glam::Quat::IDENTITY,
+        translation: Vec3::ZERO,
+    });
+    poses.resize(frames, last);
+    poses
 }
 
 /// The targets of person `person` of `scene` at `fps`. `current[i]` is person `i`'s joints at the

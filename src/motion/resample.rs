@@ -100,7 +100,7 @@ pub fn resample_person(p: &Person, fps_in: f64, fps_out: f64) -> Person {
 }
 
 /// Resample an object track: translation cubic, rotation slerp.
-fn resample_object(o: &ObjectTrack, fps_in: f64, fps_out: f64) -> ObjectTrack {
+pub fn resample_object(o: &ObjectTrack, fps_in: f64, fps_out: f64) -> ObjectTrack {
     let tr: Vec<Vec3> = o.poses.iter().map(|p| p.translation).collect();
     let rot: Vec<Quat> = o.poses.iter().map(|p| p.rotation).collect();
     let tr = interp::resample_vec3(&tr, fps_in, fps_out);
