@@ -63,6 +63,11 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
         prior,
     ),
     (
+        "train",
+        "one prior training step (batch 32, 120 frames, small config: forward, backward, AdamW) on burn flex (burn_step_s) and on the fast engine (fast_step_s)",
+        train,
+    ),
+    (
         "dno",
         "Stage 2 on the default prior: one DNO step (dno_step_small_s: 10-step chain, objectives, backward, Adam; 120 frames, batch 1) and one 6-s window of 500 steps with every objective on (window_s)",
         dno,
@@ -266,6 +271,23 @@ fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("dno_step_small_burn_s".into(), small.dno_step_burn_s),
             ("forward_mdm_burn_s".into(), mdm.forward_burn_s),
             ("dno_step_mdm_burn_s".into(), mdm.dno_step_burn_s),
+        ]),
+    })
+}
+
+fn train(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    use crate::model::{PriorConfig, bench_train};
+    let t = bench_train(&PriorConfig::small(), 32, 120, args.runs);
+    Ok(BenchResult {
+        name: "train".into(),
+        median_s: t.fast_step_s,
+        runs: args.runs.max(1),
+        extra: BTreeMap::from([
+            ("burn_step_s".into(), t.burn_step_s),
+            ("fast_step_s".into(), t.fast_step_s),
+            ("speedup".into(), t.burn_step_s / t.fast_step_s),
+            ("burn_loss".into(), f64::from(t.losses.0)),
+            ("fast_loss".into(), f64::from(t.losses.1)),
         ]),
     })
 }

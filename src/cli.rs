@@ -2,7 +2,6 @@
 //!
 //! Exit codes: 0 success; 1 internal failure; 2 bad input (usage, configuration or data).
 
-use crate::cache::Store;
 use crate::config::ConfigError;
 use crate::graph::{self, RunOptions, Status};
 use anyhow::Context;
@@ -25,7 +24,7 @@ enum Command {
     /// Inspect or clean the cache.
     Cache {
         #[command(subcommand)]
-        command: CacheCommand,
+        command: crate::cli_cache::CacheCommand,
         /// The cache folder.
         #[arg(long, global = true, default_value = "cache", env = "MOCHI_CACHE")]
         cache: PathBuf,
@@ -151,24 +150,6 @@ struct RunArgs {
 }
 
 #[derive(Subcommand, Debug)]
-enum CacheCommand {
-    /// Entries and bytes per step.
-    Stats,
-    /// Check every entry's payload digest.
-    Verify {
-        /// Remove the entries that fail.
-        #[arg(long)]
-        fix: bool,
-    },
-    /// Remove leftovers of interrupted writes, corrupt entries and, optionally, old entries.
-    Gc {
-        /// Also remove entries older than this many days.
-        #[arg(long)]
-        older_than_days: Option<u64>,
-    },
-}
-
-#[derive(Subcommand, Debug)]
 enum AssetsCommand {
     /// Build the demo scene (two persons carrying a box) from a CMU BVH clip.
     Demo {
@@ -184,6 +165,10 @@ enum AssetsCommand {
         /// The CMU expmap archive (`skeleton_cmu38.json` beside it).
         #[arg(long, default_value = "../shared/data/cmu/cmu_mocap_expmap.tar.gz")]
         from: PathBuf,
+        /// The folder of the CMU BVH trials added to it (box pick-ups, a sit-down); `none` for
+        /// the archive alone.
+        #[arg(long, default_value = "../shared/data/cmu/bvh_more")]
+        bvh: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "assets/prior-data")]
         out: PathBuf,
@@ -283,7 +268,9 @@ pub fn main() -> ExitCode {
 fn dispatch(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         Command::Run(args) => run(args),
-        Command::Cache { command, cache } => cache_cmd(command, &cache),
+        Command::Cache { command, cache } => {
+            crate::cli_cache::run(command, &cache).map_err(Failure::from)
+        }
         Command::Bench(args) => crate::bench::run(&args).map_err(Failure::from),
         Command::Prior { command } => crate::cli_prior::run(command).map_err(Failure::from),
         Command::Assets { command } => match command {
@@ -314,8 +301,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             AssetsCommand::Objects { from, out } => {
                 print_written(crate::assets::convert_objects(&from, &out)?)
             }
-            AssetsCommand::PriorData { from, out } => {
-                print_written(crate::assets_prior::convert_prior_data(&from, &out)?)
+            AssetsCommand::PriorData { from, bvh, out } => {
+                let bvh = (bvh.as_os_str() != "none").then_some(bvh.as_path());
+                print_written(crate::assets_prior::convert_prior_data(&from, bvh, &out)?)
             }
         },
         Command::Plot {
@@ -532,83 +520,4 @@ fn print_log(log: &graph::ExecLog, explain: bool) {
             println!("{status:>9}  {}: {}", e.node, why.join("; "));
         }
     }
-}
-
-fn cache_cmd(cmd: CacheCommand, root: &Path) -> Result<(), Failure> {
-    let store = Store::new(root);
-    let entries = store.entries()?;
-    match cmd {
-        CacheCommand::Stats => {
-            let mut per: std::collections::BTreeMap<String, (usize, u64)> = Default::default();
-            for (step, dir) in &entries {
-                let size = dir_size(dir);
-                let e = per.entry(step.clone()).or_default();
-                e.0 += 1;
-                e.1 += size;
-            }
-            println!("{:<14} {:>8} {:>12}", "step", "entries", "bytes");
-            for (step, (n, bytes)) in &per {
-                println!("{step:<14} {n:>8} {bytes:>12}");
-            }
-            let total: u64 = per.values().map(|v| v.1).sum();
-            println!("{:<14} {:>8} {:>12}", "total", entries.len(), total);
-        }
-        CacheCommand::Verify { fix } => {
-            let mut bad = 0;
-            for (step, dir) in &entries {
-                if let Err(why) = Store::verify_dir(dir) {
-                    bad += 1;
-                    println!("corrupt  {step} {}: {why}", dir.display());
-                    if fix {
-                        std::fs::remove_dir_all(dir)
-                            .with_context(|| format!("removing `{}`", dir.display()))?;
-                    }
-                }
-            }
-            println!(
-                "{} entries, {bad} corrupt{}",
-                entries.len(),
-                if fix && bad > 0 { " (removed)" } else { "" }
-            );
-            if bad > 0 && !fix {
-                return Err(anyhow::anyhow!("{bad} corrupt entries (run `mochi cache verify --fix` or just re-run: they are recomputed)").into());
-            }
-        }
-        CacheCommand::Gc { older_than_days } => {
-            let mut removed = 0usize;
-            for dir in store.leftovers()? {
-                std::fs::remove_dir_all(&dir)
-                    .with_context(|| format!("removing `{}`", dir.display()))?;
-                removed += 1;
-            }
-            let now = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0);
-            for (_, dir) in &entries {
-                let corrupt = Store::verify_dir(dir).is_err();
-                let old = older_than_days.is_some_and(|days| {
-                    Store::created(dir).is_some_and(|c| now.saturating_sub(c) > days * 86_400)
-                });
-                if corrupt || old {
-                    std::fs::remove_dir_all(dir)
-                        .with_context(|| format!("removing `{}`", dir.display()))?;
-                    removed += 1;
-                }
-            }
-            println!("removed {removed} folders");
-        }
-    }
-    Ok(())
-}
-
-fn dir_size(dir: &Path) -> u64 {
-    std::fs::read_dir(dir)
-        .map(|it| {
-            it.filter_map(Result::ok)
-                .filter_map(|e| e.metadata().ok())
-                .map(|m| m.len())
-                .sum()
-        })
-        .unwrap_or(0)
 }

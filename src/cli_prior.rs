@@ -135,7 +135,7 @@ fn eval(
     ddim_steps: usize,
     seed: u64,
 ) -> anyhow::Result<()> {
-    use crate::model::eval::{EvalOptions, as_scenes, evaluate};
+    use crate::model::eval::{EvalOptions, as_scenes, evaluate, group_table};
     let mut cfg = TrainConfig::load(config)?;
     if let Some(d) = data {
         cfg.source = d;
@@ -161,17 +161,20 @@ fn eval(
     };
     let label = format!("prior `{}`", weights.display());
     let r = evaluate(&prior, &random, &label, &stats, &ds, &opts, &device);
+    let groups = group_table(&prior, &label, &stats, &ds, ddim_steps, 8, &device);
     std::fs::create_dir_all(out)?;
     for (name, text) in [
         ("eval.md", r.table.to_markdown()),
         ("eval.csv", r.table.to_csv()),
         ("eval.json", r.table.to_json()),
+        ("eval_groups.md", groups.to_markdown()),
+        ("eval_groups.csv", groups.to_csv()),
         ("speed_histograms.md", r.histograms.to_markdown()),
         ("speed_histograms.csv", r.histograms.to_csv()),
     ] {
         crate::io::write_atomic(&out.join(name), text.as_bytes())?;
     }
-    print!("{}", r.table.to_markdown());
+    print!("{}\n{}", r.table.to_markdown(), groups.to_markdown());
     if let Some(sheet) = sheet {
         let mut motions: Vec<_> = r.samples.iter().take(4).cloned().collect();
         motions.extend(r.held_out.iter().max_by_key(|p| p.frames()).cloned());

@@ -3,7 +3,7 @@
 //! Layers, top first. A module imports only modules of its own line or of lines below it, and
 //! no two modules import each other (`tests/layers.rs` checks both, also between the files of
 //! each module):
-//! - [`cli`], [`cli_plot`], [`cli_prior`], [`bench`]: the command line and `mochi bench`.
+//! - [`cli`], [`cli_cache`], [`cli_plot`], [`cli_prior`], [`bench`]: the command line and `mochi bench`.
 //! - [`assets`], [`assets_prior`]: the builders of the bundled assets (`mochi assets …`).
 //! - [`steps`]: one file per pipeline step, registered with the engine.
 //! - [`dno`]: Stage 2, per-person DNO of the bodies through the prior.
@@ -29,6 +29,7 @@ pub mod backend;
 pub mod bench;
 pub mod cache;
 pub mod cli;
+pub mod cli_cache;
 pub mod cli_plot;
 pub mod cli_prior;
 pub mod config;

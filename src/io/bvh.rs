@@ -35,6 +35,14 @@ pub enum Channel {
 }
 
 impl Channel {
+    /// A translation channel (the others are rotations, in degrees).
+    pub fn is_position(self) -> bool {
+        matches!(
+            self,
+            Channel::Xposition | Channel::Yposition | Channel::Zposition
+        )
+    }
+
     fn parse(token: &str) -> Option<Channel> {
         Some(match token.to_ascii_lowercase().as_str() {
             "xposition" => Channel::Xposition,

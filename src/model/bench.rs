@@ -1,4 +1,5 @@
-//! Speed of the prior on the CPU (`flex`): one denoiser forward and one DNO step (SPEC §9, §10).
+//! Speed of the prior on the CPU (`flex`): one denoiser forward and one DNO step (SPEC §9, §10),
+//! and one training step on each engine ([`bench_train`]).
 
 use super::fast::{FastPrior, Tape, Workspace};
 use super::fast_chain::FastChain;
@@ -88,6 +89,51 @@ pub fn bench_prior(config: &PriorConfig, runs: usize) -> BenchFigures {
     }
 }
 
+/// Median seconds of one training step (forward, backward, AdamW) of each engine.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrainBench {
+    /// burn flex autodiff + `burn::optim::AdamW`.
+    pub burn_step_s: f64,
+    /// The fast engine (plain f32 on the gemm path, weight gradients, AdamW).
+    pub fast_step_s: f64,
+    /// The batch's loss after the runs, burn and fast (the same batch: the same value up to
+    /// rounding, as a check that both trained the same model).
+    pub losses: (f32, f32),
+}
+
+/// Time `runs` (≥ 1, after one warm-up) training steps of a fresh `config` model (seed 0) on
+/// each engine, on one synthetic batch of `batch` windows of `frames` frames.
+pub fn bench_train(config: &PriorConfig, batch: usize, frames: usize, runs: usize) -> TrainBench {
+    use super::train_config::TrainParams;
+    use super::train_engine::Engine;
+    let frames = frames.min(config.max_frames);
+    let count = batch * frames * config.feature_dim;
+    let x0: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.618).sin()).collect();
+    let xt: Vec<f32> = (0..count).map(|i| ((i as f32) * 0.271).cos()).collect();
+    let ts: Vec<usize> = (0..batch).map(|i| (i * 37) % 1000).collect();
+    let time = |backend: &str| {
+        let p = TrainParams {
+            backend: backend.into(),
+            ..TrainParams::default()
+        };
+        let mut engine = Engine::fresh(config, &p);
+        let mut loss = f32::NAN;
+        let s = median(runs.max(1), || {
+            loss = engine
+                .step(x0.clone(), xt.clone(), &ts, frames, 1e-4, &p)
+                .unwrap_or(f32::NAN);
+        });
+        (s, loss)
+    };
+    let (burn_step_s, burn_loss) = time("flex");
+    let (fast_step_s, fast_loss) = time("fast");
+    TrainBench {
+        burn_step_s,
+        fast_step_s,
+        losses: (burn_loss, fast_loss),
+    }
+}
+
 /// The median seconds of `runs` calls of `f`, after one untimed warm-up call.
 fn median(runs: usize, mut f: impl FnMut()) -> f64 {
     f();
@@ -121,6 +167,11 @@ mod tests {
             max_frames: 8,
             ..PriorConfig::small()
         };
+        let t = bench_train(&config, 2, 6, 1);
+        assert!(t.burn_step_s > 0.0 && t.fast_step_s > 0.0, "{t:?}");
+        // Two steps each from the same start on the same batch: the same loss up to rounding.
+        let (a, b) = t.losses;
+        assert!((a - b).abs() <= 1e-3 * a.abs(), "{t:?}");
         let figures = bench_prior(&config, 1);
         // Figures only, no timing comparison (a loaded machine may reorder them).
         for v in [

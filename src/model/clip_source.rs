@@ -80,6 +80,32 @@ pub struct ClipRef {
     pub name: String,
     /// Where it is.
     pub file: ClipFile,
+    /// What a clip list says about it beyond the file.
+    pub meta: ClipMeta,
+}
+
+/// A clip list entry's optional keys: `split = "train" | "held-out"` (overrides the split by
+/// name hash), `group` (the action group the evaluation reports per, e.g. `pick-up`) and
+/// `repeat` (a training clip's windows are drawn as if listed this many times: rare motions
+/// weigh more than their length).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ClipMeta {
+    /// `Some(true)` held out, `Some(false)` trained on, `None` by the name hash.
+    pub held_out: Option<bool>,
+    /// The action group, if the list names one.
+    pub group: Option<String>,
+    /// Sampling weight of the clip's training windows (≥ 1).
+    pub repeat: usize,
+}
+
+impl Default for ClipMeta {
+    fn default() -> Self {
+        Self {
+            held_out: None,
+            group: None,
+            repeat: 1,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -101,6 +127,12 @@ struct ListEntry {
     fps: Option<f64>,
     #[serde(default)]
     scale: Option<f32>,
+    #[serde(default)]
+    split: Option<String>,
+    #[serde(default)]
+    group: Option<String>,
+    #[serde(default)]
+    repeat: Option<usize>,
 }
 
 /// The clips of a source file (see the module docs), in a deterministic order. Reading an
@@ -120,6 +152,7 @@ pub fn list_source(source: &Path) -> Result<Vec<ClipRef>, DataError> {
                     archive: source.to_path_buf(),
                     skeleton: skeleton.clone(),
                 },
+                meta: ClipMeta::default(),
             })
             .collect());
     }
@@ -180,7 +213,34 @@ pub fn list_source(source: &Path) -> Result<Vec<ClipRef>, DataError> {
         let name = e
             .name
             .unwrap_or_else(|| e.file.with_extension("").to_string_lossy().into_owned());
-        refs.push(ClipRef { name, file });
+        let held_out = match e.split.as_deref() {
+            None => None,
+            Some("train") => Some(false),
+            Some("held-out") => Some(true),
+            Some(other) => {
+                return Err(DataError::invalid(
+                    source,
+                    format!("{field}.split"),
+                    None,
+                    format!("`{other}`: expected `train` or `held-out`"),
+                ));
+            }
+        };
+        let repeat = e.repeat.unwrap_or(1);
+        if !(1..=1000).contains(&repeat) {
+            return Err(DataError::invalid(
+                source,
+                format!("{field}.repeat"),
+                None,
+                format!("{repeat}: expected 1 to 1000"),
+            ));
+        }
+        let meta = ClipMeta {
+            held_out,
+            group: e.group,
+            repeat,
+        };
+        refs.push(ClipRef { name, file, meta });
     }
     Ok(refs)
 }

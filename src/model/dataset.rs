@@ -8,7 +8,10 @@
 //!    skeleton, features that cannot be formed) is **skipped** with its reason logged and kept
 //!    in [`Dataset::skipped`].
 //! 2. Split by clip, independent of the seed: a clip is held out when the first 8 bytes of
-//!    blake3(name), read as a fraction of 2⁶⁴, are below `held-out` (default 0.1).
+//!    blake3(name), read as a fraction of 2⁶⁴, are below `held-out` (default 0.1), unless its
+//!    clip list entry says `split = "train"` or `"held-out"`. An entry's `repeat = N` makes
+//!    the trainer draw a training clip's windows N times as often (rare motions such as the
+//!    box pick-ups weigh more than their few seconds); `group` names its action group.
 //! 3. Training clips get a mirrored copy (`mirror`, default on): x ↦ −x and every left joint
 //!    swapped with its right partner ([`mirror_joints`]). Held-out clips are not mirrored.
 //! 4. Features of whole clips ([`to_features`], T − 1 frames each, canonicalised at the clip's
@@ -33,7 +36,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::clip_source::{PRIOR_FPS, list_source, read_clips, to_prior_rate};
+use super::clip_source::{ClipMeta, PRIOR_FPS, list_source, read_clips, to_prior_rate};
 use crate::features::{FEATURE_DIM, Normalizer, NormalizerConfig, to_features};
 use crate::graph::step::{ParamError, check_count, check_range};
 use crate::io::DataError;
@@ -132,6 +135,20 @@ pub struct ClipInfo {
     pub mirrored: bool,
     /// Train or held out.
     pub split: Split,
+    /// The action group the clip list names (the evaluation reports per group).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
+    /// A training clip's windows are drawn as if it were listed this many times.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub repeat: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
 }
 
 /// A window: `len` feature frames of clip `clip` from `start`.
@@ -230,7 +247,8 @@ pub fn build_dataset(source: &Path, params: &DatasetParams) -> Result<Dataset, D
     let refs = list_source(source)?;
     let converted = read_clips(&refs)
         .into_par_iter()
-        .map(|(name, clip)| {
+        .zip(refs.par_iter())
+        .map(|((name, clip), r)| {
             let result = clip.map_err(|e| e.to_string()).and_then(|clip| {
                 let person = to_prior_rate(&clip).map_err(|e| e.to_string())?;
                 let origin = Origin {
@@ -238,7 +256,7 @@ pub fn build_dataset(source: &Path, params: &DatasetParams) -> Result<Dataset, D
                     fps: clip.fps,
                     frames: clip.person.frames(),
                 };
-                convert(&name, &origin, &person, params)
+                convert(&name, &origin, &person, params, &r.meta)
             });
             (name, result)
         })
@@ -266,7 +284,7 @@ pub fn build_from_persons(
                         fps: PRIOR_FPS,
                         frames: person.frames(),
                     };
-                    convert(name, &origin, person, params)
+                    convert(name, &origin, person, params, &ClipMeta::default())
                 });
             (name.clone(), result)
         })
@@ -284,8 +302,17 @@ struct Origin {
 type Converted = Result<Vec<(ClipInfo, Vec<f32>)>, String>;
 
 /// A 20 fps clip → its features and, for a training clip, those of its mirror.
-fn convert(name: &str, origin: &Origin, person: &Person, params: &DatasetParams) -> Converted {
-    let split = if is_held_out(name, params.held_out) {
+fn convert(
+    name: &str,
+    origin: &Origin,
+    person: &Person,
+    params: &DatasetParams,
+    meta: &ClipMeta,
+) -> Converted {
+    let held_out = meta
+        .held_out
+        .unwrap_or_else(|| is_held_out(name, params.held_out));
+    let split = if held_out {
         Split::HeldOut
     } else {
         Split::Train
@@ -308,6 +335,12 @@ fn convert(name: &str, origin: &Origin, person: &Person, params: &DatasetParams)
                     frames: f.frames,
                     mirrored,
                     split,
+                    group: meta.group.clone(),
+                    repeat: if split == Split::Train {
+                        meta.repeat
+                    } else {
+                        1
+                    },
                 },
                 f.data,
             ))

@@ -131,8 +131,36 @@ fn round_trip_mpjpe(
     steps: usize,
     device: &Device,
 ) -> Option<f64> {
+    round_trips(model, data, windows, stats, steps, device).0
+}
+
+/// The action group of a clip: its list's `group`, else the CMU category of its name
+/// (`train/walking_extra/walking_3` → `walking`).
+pub fn action_group(clip: &super::dataset::ClipInfo) -> String {
+    if let Some(g) = &clip.group {
+        return g.clone();
+    }
+    let mut parts = clip.name.split('/');
+    let category = match (parts.next(), parts.next()) {
+        (Some(_), Some(c)) => c,
+        (Some(only), None) => only,
+        _ => "other",
+    };
+    category.trim_end_matches("_extra").to_string()
+}
+
+/// [`round_trip_mpjpe`] and the regenerated motions.
+fn round_trips(
+    model: &Prior,
+    data: &Dataset,
+    windows: &[Window],
+    stats: &Normalizer,
+    steps: usize,
+    device: &Device,
+) -> (Option<f64>, Vec<Person>) {
     let schedule = CosineSchedule::default();
     let mut errors = Vec::new();
+    let mut regenerated = Vec::new();
     for w in windows {
         let f = data.window_features(w);
         let x0 =
@@ -143,8 +171,73 @@ fn round_trip_mpjpe(
         let a = features_to_person("regenerated", &back, stats);
         let b = features_to_person("window", f, stats);
         errors.extend(mpjpe_cm(&a, &b).ok());
+        regenerated.push(a);
     }
-    (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64)
+    let mean = (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
+    (mean, regenerated)
+}
+
+/// Per action group of the held-out clips ([`action_group`]): its windows' own row and the
+/// row of their round trips through `prior` (the regenerated motions' FS, jitter, bones, speeds
+/// and the round-trip MPJPE), at most `per_group` windows each (the longest first).
+#[allow(clippy::too_many_arguments)]
+pub fn group_table(
+    prior: &Prior,
+    label: &str,
+    stats: &Normalizer,
+    data: &Dataset,
+    steps: usize,
+    per_group: usize,
+    device: &Device,
+) -> Table {
+    let train = data.split_windows(Split::Train);
+    let every = train.len().div_ceil(256).max(1);
+    let reference: Vec<Person> = train
+        .iter()
+        .step_by(every)
+        .map(|w| features_to_person("train", data.window_features(w), &data.stats))
+        .collect();
+    let reference = set_stats(&reference);
+    let mut groups: std::collections::BTreeMap<String, Vec<Window>> = Default::default();
+    for w in data.split_windows(Split::HeldOut) {
+        groups
+            .entry(action_group(&data.clips[w.clip]))
+            .or_default()
+            .push(w);
+    }
+    let mut table = Table::new(
+        format!(
+            "Per action group: held-out windows and their round trips through {label} (DDIM              {steps} steps, at most {per_group} windows per group)"
+        ),
+        columns(),
+    );
+    for (group, mut windows) in groups {
+        windows.sort_by_key(|w| (std::cmp::Reverse(w.len), w.clip, w.start));
+        windows.truncate(per_group);
+        let originals: Vec<Person> = windows
+            .iter()
+            .map(|w| features_to_person("held-out", data.window_features(w), &data.stats))
+            .collect();
+        let (mpjpe, regenerated) = round_trips(prior, data, &windows, stats, steps, device);
+        table.push_row(
+            vec![
+                ("group".into(), group.clone()),
+                (
+                    "set".into(),
+                    format!("held-out windows ({})", windows.len()),
+                ),
+            ],
+            row(&set_stats(&originals), &reference, None),
+        );
+        table.push_row(
+            vec![
+                ("group".into(), group),
+                ("set".into(), format!("{label} round trips")),
+            ],
+            row(&set_stats(&regenerated), &reference, mpjpe),
+        );
+    }
+    table
 }
 
 /// Summary numbers of a set of motions.

@@ -1,9 +1,10 @@
-//! A frozen-weight, plain-f32 copy of the [`Prior`] for DNO: the same network read out of the
-//! burn module once, a forward pass `x_t [T, F] ↦ x̂₀ [T, F]` that records what its backward
-//! needs (a [`Tape`]), and the exact vector–Jacobian product with respect to the input (no
-//! weight gradients). Matmuls run on `gemm` ([`super::fast_ops`]), elementwise work is fused
-//! (bias + GELU, bias + residual + layer norm, softmax) and all buffers are reused, so a step
-//! allocates nothing once its [`Tape`] and [`Workspace`] exist.
+//! A plain-f32 copy of the [`Prior`]: the same network read out of the burn module (or the
+//! named parameter list, [`FastPrior::from_params`]), a forward pass `x_t [B, T, F] ↦ x̂₀` that
+//! records what its backward needs (a [`Tape`]), the exact vector–Jacobian product with
+//! respect to the input (DNO, frozen weights) and, for a training tape, the weight gradients
+//! (the prior's fast trainer). Matmuls run on `gemm` ([`super::fast_ops`]), elementwise work is
+//! fused (bias + GELU, bias + residual + layer norm, softmax) and all buffers are reused, so a
+//! DNO step allocates nothing once its [`Tape`] and [`Workspace`] exist.
 //!
 //! Layout per encoder layer (burn's post-norm `TransformerEncoderLayer`, GELU, no dropout):
 //! `x₁ = LN₁(x + MHA(x))`, `x₂ = LN₂(x₁ + W₂ gelu(W₁ x₁))`; the time token is
@@ -19,6 +20,7 @@ use burn::nn::Linear;
 use rayon::prelude::*;
 
 mod backward;
+mod params;
 
 /// A dense layer `y = x W + b`, `W` `[d_in, d_out]` row-major (burn's layout).
 #[derive(Clone, Debug)]
@@ -109,26 +111,55 @@ pub struct FastPrior {
     max_frames: usize,
 }
 
-/// What one forward pass leaves for its backward (one `[T, F]` sequence).
+/// What one forward pass leaves for its backward (`batch` sequences of `frames` frames).
+///
+/// A tape made by [`Tape::for_training`] also records what the weight gradients need (each
+/// layer's input, attention context, normalised output and GELU activations, the time MLP, the
+/// input features and the last hidden state); the DNO tape ([`Tape::default`]) does not.
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
     frames: usize,
+    batch: usize,
+    train: bool,
     layers: Vec<LayerTape>,
+    /// `[B, d]` timestep sinusoids, `time_in` pre-activations and their SiLU (training only).
+    temb: Vec<f32>,
+    t_pre: Vec<f32>,
+    t_hid: Vec<f32>,
+    /// `[B·T, F]` input features and `[B·S, d]` last hidden state (training only).
+    x_t: Vec<f32>,
+    x_last: Vec<f32>,
+}
+
+impl Tape {
+    /// A tape that keeps what [`FastPrior::backward_batch`] needs for the weight gradients.
+    pub fn for_training() -> Self {
+        Self {
+            train: true,
+            ..Self::default()
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default)]
 struct LayerTape {
-    /// `[S, 3d]` queries | keys | values.
+    /// `[R, 3d]` queries | keys | values (`R = B·S` rows).
     qkv: Vec<f32>,
-    /// `[heads, S, S]` attention weights.
+    /// `[B, heads, S, S]` attention weights.
     p: Vec<f32>,
-    /// `[S, d]` normalised input of LN₁ and `[S]` its 1/σ.
+    /// `[R, d]` normalised input of LN₁ and `[R]` its 1/σ.
     xhat1: Vec<f32>,
     rstd1: Vec<f32>,
-    /// `[S, ff]` GELU derivative at the first feed-forward layer's output.
+    /// `[R, ff]` GELU derivative at the first feed-forward layer's output.
     gelu_grad: Vec<f32>,
     xhat2: Vec<f32>,
     rstd2: Vec<f32>,
+    /// Training only: `[R, d]` layer input, attention context and LN₁ output; `[R, ff]` GELU
+    /// activations.
+    x_in: Vec<f32>,
+    ctx: Vec<f32>,
+    x1: Vec<f32>,
+    g: Vec<f32>,
 }
 
 /// Scratch buffers of one forward/backward, reused between calls.
@@ -145,6 +176,14 @@ pub struct Workspace {
 
 fn resize(v: &mut Vec<f32>, n: usize) {
     v.resize(n, 0.0);
+}
+
+/// `dst` = `src` where the tape records (training), nothing otherwise.
+fn record(train: bool, dst: &mut Vec<f32>, src: &[f32]) {
+    if train {
+        dst.clear();
+        dst.extend_from_slice(src);
+    }
 }
 
 impl FastPrior {
@@ -176,23 +215,45 @@ impl FastPrior {
                 }
             })
             .collect::<Vec<_>>();
-        let d = prior.d_model;
         let heads = prior.encoder.layers.first().map_or(1, |l| l.mha.n_heads);
-        let ff = layers.first().map_or(0, |l| l.ff1.d_out);
-        Self {
-            input: Dense::from_linear(&prior.input),
-            time_in: Dense::from_linear(&prior.time_in),
-            time_out: Dense::from_linear(&prior.time_out),
+        Self::assemble(
+            Dense::from_linear(&prior.input),
+            Dense::from_linear(&prior.time_in),
+            Dense::from_linear(&prior.time_out),
             layers,
-            output: Dense::from_linear(&prior.output),
-            pe: (0..=prior.max_frames)
+            Dense::from_linear(&prior.output),
+            heads,
+            prior.max_frames,
+        )
+    }
+
+    /// The network from its parts (the sizes are read off the parts).
+    fn assemble(
+        input: Dense,
+        time_in: Dense,
+        time_out: Dense,
+        layers: Vec<Layer>,
+        output: Dense,
+        heads: usize,
+        max_frames: usize,
+    ) -> Self {
+        let d = input.d_out;
+        let ff = layers.first().map_or(0, |l| l.ff1.d_out);
+        let features = input.d_in;
+        Self {
+            input,
+            time_in,
+            time_out,
+            layers,
+            output,
+            pe: (0..=max_frames)
                 .flat_map(|p| sinusoid(p as f64, d))
                 .collect(),
             d,
             heads,
             ff,
-            features: prior.feature_dim,
-            max_frames: prior.max_frames,
+            features,
+            max_frames,
         }
     }
 
@@ -220,89 +281,128 @@ impl FastPrior {
         work: &mut Workspace,
         out: &mut [f32],
     ) {
-        let (d, f, n) = (self.d, self.features, frames);
+        self.forward_batch(x_t, frames, &[t], tape, work, out);
+    }
+
+    /// [`FastPrior::forward`] of `ts.len()` sequences of `frames` frames at once: `x_t` and
+    /// `out` are `[B, frames, F]`, sequence `b` at timestep `ts[b]`. The dense layers run on
+    /// all `B·(frames + 1)` tokens in one product; attention is per sequence and head. With one
+    /// sequence this is exactly the single-sequence arithmetic.
+    ///
+    /// # Panics
+    /// If `ts` is empty, `frames` is 0 or above `max_frames`, or a slice length is not
+    /// `B · frames · F`.
+    pub fn forward_batch(
+        &self,
+        x_t: &[f32],
+        frames: usize,
+        ts: &[usize],
+        tape: &mut Tape,
+        work: &mut Workspace,
+        out: &mut [f32],
+    ) {
+        let (d, f, n, batch) = (self.d, self.features, frames, ts.len());
+        assert!(batch >= 1, "an empty batch");
         assert!(
             n >= 1 && n <= self.max_frames,
             "{n} frames, max {}",
             self.max_frames
         );
-        assert_eq!(x_t.len(), n * f, "x_t size");
-        assert_eq!(out.len(), n * f, "output size");
+        assert_eq!(x_t.len(), batch * n * f, "x_t size");
+        assert_eq!(out.len(), batch * n * f, "output size");
         let s = n + 1;
-        self.prepare(tape, work, n);
+        self.prepare(tape, work, batch, n);
+        let train = tape.train;
 
-        // The time token: time_out(silu(time_in(sinusoid(t)))).
+        // The time tokens (row b·S): time_out(silu(time_in(sinusoid(t_b)))).
         work.temb.clear();
-        work.temb.extend(sinusoid(t as f64, d));
-        let hidden = &mut work.u[..d];
+        for &t in ts {
+            work.temb.extend(sinusoid(t as f64, d));
+        }
+        let hidden = &mut work.u[..batch * d];
         matmul(
             hidden,
             0,
             d,
             View::rows(&work.temb, d),
             self.time_in.view(),
-            1,
+            batch,
             d,
             d,
             1.0,
             false,
         );
-        for (h, b) in hidden.iter_mut().zip(&self.time_in.b) {
-            let v = *h + b;
+        for row in hidden.chunks_exact_mut(d) {
+            for (h, b) in row.iter_mut().zip(&self.time_in.b) {
+                *h += b;
+            }
+        }
+        record(train, &mut tape.t_pre, hidden);
+        for h in hidden.iter_mut() {
+            let v = *h;
             *h = v / (1.0 + (-v).exp());
         }
+        record(train, &mut tape.temb, &work.temb);
+        record(train, &mut tape.t_hid, &work.u[..batch * d]);
+        record(train, &mut tape.x_t, x_t);
         let x = &mut work.x;
         matmul(
             x,
             0,
-            d,
-            View::rows(&work.u[..d], d),
+            s * d,
+            View::rows(&work.u[..batch * d], d),
             self.time_out.view(),
-            1,
+            batch,
             d,
             d,
             1.0,
             false,
         );
-        for (v, b) in x[..d].iter_mut().zip(&self.time_out.b) {
-            *v += b;
-        }
         // Frames: x_t W_in + b_in, then + PE on every token.
-        matmul(
-            x,
-            d,
-            d,
-            View::rows(x_t, f),
-            self.input.view(),
-            n,
-            f,
-            d,
-            1.0,
-            false,
-        );
-        for (r, row) in x[..s * d].chunks_exact_mut(d).enumerate() {
-            let bias: &[f32] = if r == 0 { &[] } else { &self.input.b };
-            for (c, v) in row.iter_mut().enumerate() {
-                *v += self.pe[r * d + c] + bias.get(c).copied().unwrap_or(0.0);
+        for b in 0..batch {
+            let seq = b * s * d;
+            for (v, bias) in x[seq..seq + d].iter_mut().zip(&self.time_out.b) {
+                *v += bias;
+            }
+            matmul(
+                x,
+                seq + d,
+                d,
+                View::rows(x_t, f).at(b * n, 0),
+                self.input.view(),
+                n,
+                f,
+                d,
+                1.0,
+                false,
+            );
+            for (r, row) in x[seq..seq + s * d].chunks_exact_mut(d).enumerate() {
+                let bias: &[f32] = if r == 0 { &[] } else { &self.input.b };
+                for (c, v) in row.iter_mut().enumerate() {
+                    *v += self.pe[r * d + c] + bias.get(c).copied().unwrap_or(0.0);
+                }
             }
         }
 
         for (layer, lt) in self.layers.iter().zip(tape.layers.iter_mut()) {
-            self.layer_forward(layer, lt, work, s);
+            self.layer_forward(layer, lt, work, batch, s, train);
         }
+        record(train, &mut tape.x_last, &work.x[..batch * s * d]);
 
-        matmul(
-            out,
-            0,
-            f,
-            View::rows(&work.x, d).at(1, 0),
-            self.output.view(),
-            n,
-            d,
-            f,
-            1.0,
-            false,
-        );
+        for b in 0..batch {
+            matmul(
+                out,
+                b * n * f,
+                f,
+                View::rows(&work.x, d).at(b * s + 1, 0),
+                self.output.view(),
+                n,
+                d,
+                f,
+                1.0,
+                false,
+            );
+        }
         for row in out.chunks_exact_mut(f) {
             for (v, b) in row.iter_mut().zip(&self.output.b) {
                 *v += b;
@@ -310,39 +410,54 @@ impl FastPrior {
         }
     }
 
-    fn prepare(&self, tape: &mut Tape, work: &mut Workspace, n: usize) {
+    fn prepare(&self, tape: &mut Tape, work: &mut Workspace, batch: usize, n: usize) {
         let (d, h, ff, s) = (self.d, self.heads, self.ff, n + 1);
-        self.prepare_work(work, n);
+        let rows = batch * s;
+        self.prepare_work(work, batch, n);
         tape.frames = n;
+        tape.batch = batch;
         tape.layers
             .resize_with(self.layers.len(), LayerTape::default);
         for lt in &mut tape.layers {
-            resize(&mut lt.qkv, s * 3 * d);
-            resize(&mut lt.p, h * s * s);
-            resize(&mut lt.xhat1, s * d);
-            resize(&mut lt.rstd1, s);
-            resize(&mut lt.gelu_grad, s * ff);
-            resize(&mut lt.xhat2, s * d);
-            resize(&mut lt.rstd2, s);
+            resize(&mut lt.qkv, rows * 3 * d);
+            resize(&mut lt.p, batch * h * s * s);
+            resize(&mut lt.xhat1, rows * d);
+            resize(&mut lt.rstd1, rows);
+            resize(&mut lt.gelu_grad, rows * ff);
+            resize(&mut lt.xhat2, rows * d);
+            resize(&mut lt.rstd2, rows);
         }
     }
 
-    /// Size the scratch buffers for `n` frames (no reallocation once they are large enough).
-    fn prepare_work(&self, work: &mut Workspace, n: usize) {
+    /// Size the scratch buffers for `batch` sequences of `n` frames (no reallocation once they
+    /// are large enough).
+    fn prepare_work(&self, work: &mut Workspace, batch: usize, n: usize) {
         let (d, h, ff, s) = (self.d, self.heads, self.ff, n + 1);
-        resize(&mut work.x, s * d);
-        resize(&mut work.u, s * d);
-        resize(&mut work.ctx, s * d);
-        resize(&mut work.f, s * ff.max(d));
-        resize(&mut work.dqkv, s * 3 * d);
-        resize(&mut work.dp, h * s * s);
+        let rows = batch * s;
+        resize(&mut work.x, rows * d);
+        resize(&mut work.u, rows * d);
+        resize(&mut work.ctx, rows * d);
+        resize(&mut work.f, rows * ff.max(d));
+        resize(&mut work.dqkv, rows * 3 * d);
+        resize(&mut work.dp, batch * h * s * s);
     }
 
-    /// One encoder layer on `work.x` `[S, d]` in place.
-    fn layer_forward(&self, layer: &Layer, lt: &mut LayerTape, work: &mut Workspace, s: usize) {
+    /// One encoder layer on `work.x` `[B·S, d]` in place.
+    fn layer_forward(
+        &self,
+        layer: &Layer,
+        lt: &mut LayerTape,
+        work: &mut Workspace,
+        batch: usize,
+        s: usize,
+        train: bool,
+    ) {
         let (d, h, ff) = (self.d, self.heads, self.ff);
+        let rows = batch * s;
+        let rd = rows * d;
         let dk = d / h;
         let scale = 1.0 / (dk as f32).sqrt();
+        record(train, &mut lt.x_in, &work.x[..rd]);
         // qkv = x W + b.
         matmul(
             &mut lt.qkv,
@@ -350,7 +465,7 @@ impl FastPrior {
             3 * d,
             View::rows(&work.x, d),
             layer.qkv.view(),
-            s,
+            rows,
             d,
             3 * d,
             1.0,
@@ -361,31 +476,42 @@ impl FastPrior {
                 *v += b;
             }
         }
-        // Per head: P = softmax(Q Kᵀ/√dk), ctx = P V.
+        // Per sequence and head: P = softmax(Q Kᵀ/√dk), ctx = P V.
         let qkv = &lt.qkv;
         let ctx = Dst::of(&mut work.ctx);
-        lt.p.par_chunks_mut(s * s)
-            .enumerate()
-            .for_each(|(head, p)| {
-                let q = View::rows(qkv, 3 * d).at(0, head * dk);
-                let k = View::rows(qkv, 3 * d).at(0, d + head * dk);
-                let v = View::rows(qkv, 3 * d).at(0, 2 * d + head * dk);
-                matmul(p, 0, s, q, k.t(), s, dk, s, scale, false);
-                softmax_rows(p, s);
-                // SAFETY: each head writes its own columns head·dk.. of ctx.
-                unsafe {
-                    matmul_into(ctx, head * dk, d, View::rows(p, s), v, s, s, dk, 1.0, false)
-                };
-            });
+        lt.p.par_chunks_mut(s * s).enumerate().for_each(|(bh, p)| {
+            let (b, head) = (bh / h, bh % h);
+            let q = View::rows(qkv, 3 * d).at(b * s, head * dk);
+            let k = View::rows(qkv, 3 * d).at(b * s, d + head * dk);
+            let v = View::rows(qkv, 3 * d).at(b * s, 2 * d + head * dk);
+            matmul(p, 0, s, q, k.t(), s, dk, s, scale, false);
+            softmax_rows(p, s);
+            // SAFETY: each (sequence, head) writes its own rows and columns of ctx.
+            unsafe {
+                matmul_into(
+                    ctx,
+                    b * s * d + head * dk,
+                    d,
+                    View::rows(p, s),
+                    v,
+                    s,
+                    s,
+                    dk,
+                    1.0,
+                    false,
+                )
+            };
+        });
+        record(train, &mut lt.ctx, &work.ctx[..rd]);
         // u = x + ctx W_o (+ b_o inside the norm); x₁ = LN₁(u).
-        work.u[..s * d].copy_from_slice(&work.x[..s * d]);
+        work.u[..rd].copy_from_slice(&work.x[..rd]);
         matmul(
             &mut work.u,
             0,
             d,
             View::rows(&work.ctx, d),
             layer.out.view(),
-            s,
+            rows,
             d,
             d,
             1.0,
@@ -393,37 +519,39 @@ impl FastPrior {
         );
         let n1 = &layer.norm1;
         layer_norm(
-            &work.u[..s * d],
+            &work.u[..rd],
             &layer.out.b,
             &n1.gamma,
             &n1.beta,
             &mut lt.xhat1,
             &mut lt.rstd1,
-            &mut work.x[..s * d],
+            &mut work.x[..rd],
         );
+        record(train, &mut lt.x1, &work.x[..rd]);
         // Feed-forward: g = gelu(x₁ W₁ + b₁); v = x₁ + g W₂ (+ b₂); x₂ = LN₂(v).
-        let fbuf = &mut work.f[..s * ff];
+        let fbuf = &mut work.f[..rows * ff];
         matmul(
             fbuf,
             0,
             ff,
             View::rows(&work.x, d),
             layer.ff1.view(),
-            s,
+            rows,
             d,
             ff,
             1.0,
             false,
         );
         bias_gelu(fbuf, &mut lt.gelu_grad, &layer.ff1.b);
-        work.u[..s * d].copy_from_slice(&work.x[..s * d]);
+        record(train, &mut lt.g, fbuf);
+        work.u[..rd].copy_from_slice(&work.x[..rd]);
         matmul(
             &mut work.u,
             0,
             d,
-            View::rows(&work.f[..s * ff], ff),
+            View::rows(&work.f[..rows * ff], ff),
             layer.ff2.view(),
-            s,
+            rows,
             ff,
             d,
             1.0,
@@ -431,13 +559,13 @@ impl FastPrior {
         );
         let n2 = &layer.norm2;
         layer_norm(
-            &work.u[..s * d],
+            &work.u[..rd],
             &layer.ff2.b,
             &n2.gamma,
             &n2.beta,
             &mut lt.xhat2,
             &mut lt.rstd2,
-            &mut work.x[..s * d],
+            &mut work.x[..rd],
         );
     }
 }

@@ -186,3 +186,109 @@ fn identical_bits_with_one_and_two_threads() {
     assert!(one.0.iter().chain(&one.1).all(|v| v.is_finite()));
     assert_eq!(one, run(2));
 }
+
+/// Every weight's gradient of L = mean((f(x_t, t) − x₀)²) on a batch of three sequences:
+/// the fast engine against burn autodiff, and against a central finite difference for a few
+/// entries.
+#[test]
+fn weight_gradients_match_burn_autodiff() {
+    use super::train_engine::FastEngine;
+    use super::weights::{self, NamedParam};
+    use burn::module::{ModuleVisitor, Param};
+    use burn::optim::GradientsParams;
+
+    let config = PriorConfig {
+        layers: 2,
+        max_frames: 12,
+        ..PriorConfig::tiny()
+    };
+    let (batch, frames) = (3, 9);
+    let n = batch * frames * FEATURE_DIM;
+    let xt = wave(n, 0.618, 0.3);
+    let x0 = wave(n, 0.271, 1.1);
+    let ts = [3, 500, 999];
+
+    let device = Device::flex().autodiff();
+    let model = weights::with_index_ids(config.init(&device, 5));
+    let shape = [batch, frames, FEATURE_DIM];
+    let pred = model.forward(
+        Tensor::from_data(TensorData::new(xt.clone(), shape), &device),
+        &ts,
+    );
+    let target = Tensor::<3>::from_data(TensorData::new(x0.clone(), shape), &device);
+    let loss = (pred - target).powi_scalar(2).mean();
+    let want_loss: f32 = loss.clone().into_scalar();
+    let grads = GradientsParams::from_grads(loss.backward(), &model);
+    struct Collect<'a>(&'a GradientsParams, Vec<Vec<f32>>);
+    impl ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let g = self
+                .0
+                .get::<D>(param.id)
+                .expect("a gradient for every weight");
+            self.1.push(values_of(g));
+        }
+    }
+    fn values_of<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data()
+            .convert::<f32>()
+            .try_into_vec::<f32>()
+            .unwrap()
+    }
+    let mut burn_grads = Collect(&grads, Vec::new());
+    model.visit(&mut burn_grads);
+
+    let params = weights::parameters(&model);
+    let mut engine = FastEngine::new(&config, params.clone());
+    let (loss, fast) = engine.loss_and_grads(&x0, &xt, &ts, frames).unwrap();
+    assert!(
+        (loss - want_loss).abs() < 1e-4 * want_loss,
+        "{loss} vs {want_loss}"
+    );
+    assert_eq!(fast.len(), burn_grads.1.len());
+    // Relative to each tensor's largest entry, floored at 1e-3 of the largest gradient
+    // anywhere: the key bias has an exactly zero gradient (softmax ignores a per-row shift),
+    // so both sides are rounding noise there.
+    let global = burn_grads
+        .1
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    for (g, want) in fast.iter().zip(&burn_grads.1) {
+        let scale = want
+            .iter()
+            .fold(0.0f64, |m, v| m.max(f64::from(v.abs())))
+            .max(1e-3 * global);
+        let diff = g
+            .values
+            .iter()
+            .zip(want)
+            .fold(0.0f64, |m, (a, b)| m.max(f64::from((a - b).abs())));
+        assert!(
+            diff / scale < 2e-3,
+            "{}: relative error {}",
+            g.name,
+            diff / scale
+        );
+    }
+
+    // Finite differences (f64 loss of the fast forward) on three entries of three tensors.
+    let loss_at = |params: &[NamedParam]| -> f64 {
+        let mut e = FastEngine::new(&config, params.to_vec());
+        f64::from(e.loss_and_grads(&x0, &xt, &ts, frames).unwrap().0)
+    };
+    for (which, entry) in [(0, 17), (8, 5), (fast.len() - 2, 40)] {
+        let h = 1e-2f32;
+        let mut plus = params.clone();
+        plus[which].values[entry] += h;
+        let mut minus = params.clone();
+        minus[which].values[entry] -= h;
+        let fd = (loss_at(&plus) - loss_at(&minus)) / (2.0 * f64::from(h));
+        let got = f64::from(fast[which].values[entry]);
+        assert!(
+            (fd - got).abs() < 2e-2 * fd.abs().max(1e-3),
+            "{} [{entry}]: fd {fd} vs {got}",
+            fast[which].name
+        );
+    }
+}

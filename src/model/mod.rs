@@ -7,7 +7,7 @@
 //!   [`ddim_invert`].
 //! - [`weights`]: the compact weights file and the committed default prior.
 //! - [`clip_source`], [`dataset`]: training clips → windows of normalised features.
-//! - [`train_config`], [`train`]: `mochi prior train`.
+//! - [`train_config`], [`train`], `train_engine`: `mochi prior train` (burn or the fast engine).
 //! - [`fast`], [`fast_chain`]: [`FastPrior`], a frozen-weight plain-f32 copy of the prior with
 //!   its input VJP, and [`FastChain`], the K-step DDIM chain and dL/dz on it (the DNO hot path).
 //! - [`bench`]: [`bench_prior`], the medians of one forward and one DNO step on flex.
@@ -28,9 +28,10 @@ pub mod prior;
 pub mod schedule;
 pub mod train;
 pub mod train_config;
+mod train_engine;
 pub mod weights;
 
-pub use bench::{BenchFigures, bench_prior};
+pub use bench::{BenchFigures, TrainBench, bench_prior, bench_train};
 pub use fast::FastPrior;
 pub use fast_chain::FastChain;
 pub use prior::{Denoiser, Prior, PriorConfig};

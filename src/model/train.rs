@@ -8,7 +8,10 @@
 //!    replacement), one timestep t ~ U{0..T−1} and Gaussian noise ε per window.
 //! 2. x_t = √ᾱ_t x₀ + √(1−ᾱ_t) ε on the host; loss = mean((f(x_t, t) − x₀)²) (MDM's `l2` with
 //!    no geometric terms, as its unconditional default).
-//! 3. AdamW step with the warm-up + cosine learning rate of [`TrainParams::lr_at`].
+//! 3. AdamW step with the warm-up + cosine learning rate of [`TrainParams::lr_at`], on one of
+//!    two engines ([`super::train_engine`], `train.backend`): `fast` (the plain-f32 network
+//!    with weight gradients on the gemm path, CPU, the default of the shipped configs) or burn
+//!    (`flex` on the CPU, `wgpu` on a GPU).
 //! 4. EMA (f32, on the host): e ← d e + (1 − d) θ with d = min(decay, (1 + s)/(10 + s)).
 //!
 //! Because every step's randomness derives from (seed, step) alone, the "RNG state" of a
@@ -18,7 +21,8 @@
 //! backend's global RNG).
 //!
 //! Files under the output folder: `loss.csv` (`step,loss,lr,seconds`), `checkpoint/`
-//! (`model.mpw`, `ema.mpw`, `optim.bpk`, `state.json`, written last), and at the end
+//! (`model.mpw`, `ema.mpw`, the optimizer state — burn's `optim.bpk` or the fast engine's
+//! `adam_m.mpw`/`adam_v.mpw` — and `state.json`, written last), and at the end
 //! `prior.mpw` (EMA weights, f16), `stats.json` (the [`Normalizer`](crate::features::Normalizer))
 //! and `train.json` ([`TrainSummary`]).
 
@@ -27,17 +31,16 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use burn::optim::{AdamWConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Tensor, TensorData};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use super::dataset::{Dataset, Split, Window};
-use super::prior::{FEATURE_DIM, Prior};
+use super::prior::FEATURE_DIM;
 use super::schedule::CosineSchedule;
 use super::train_config::{TrainConfig, TrainParams};
+use super::train_engine::Engine;
 use super::weights::{self, Dtype, NamedParam, WeightsError};
 
 /// Version of the checkpoint layout.
@@ -68,6 +71,9 @@ pub enum TrainError {
     /// No training windows.
     #[error("the data set has no training windows")]
     NoData,
+    /// The fast engine could not build the network from its parameters.
+    #[error("the fast trainer's parameters: {0}")]
+    Model(String),
     /// The loss is not finite.
     #[error("step {step}: the loss is {loss} (diverged)")]
     Diverged {
@@ -78,7 +84,7 @@ pub enum TrainError {
     },
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+pub(crate) fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
     TrainError::Io {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -131,11 +137,15 @@ pub struct TrainSummary {
     pub config: TrainConfig,
 }
 
-/// The training windows grouped by length (ascending).
+/// The training windows grouped by length (ascending); a window of a clip with `repeat = N`
+/// is listed N times.
 fn length_groups(data: &Dataset) -> Vec<Vec<Window>> {
     let mut groups: BTreeMap<usize, Vec<Window>> = BTreeMap::new();
     for w in data.split_windows(Split::Train) {
-        groups.entry(w.len).or_default().push(w);
+        let group = groups.entry(w.len).or_default();
+        for _ in 0..data.clips[w.clip].repeat.max(1) {
+            group.push(w);
+        }
     }
     groups.into_values().collect()
 }
@@ -199,24 +209,11 @@ pub fn train(
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| io_err(&opts.out, e))?;
     let ckpt = opts.out.join("checkpoint");
-    let (device, backend) = crate::backend::device_named(&p.backend);
-    let device = device.autodiff();
     let schedule = CosineSchedule::default();
 
     // Model, EMA, optimizer, step: fresh or from the checkpoint.
     let state_path = ckpt.join("state.json");
-    let mut optim: ModuleOptimizer = {
-        let c = AdamWConfig::new().with_weight_decay(p.weight_decay);
-        match p.grad_clip {
-            Some(v) => c
-                .with_grad_clipping(Some(
-                    burn::optim::grad_clipping::GradientClippingConfig::Norm(v),
-                ))
-                .init(),
-            None => c.init(),
-        }
-    };
-    let (mut model, mut ema, start, mut seconds) = if opts.resume && state_path.exists() {
+    let (mut engine, mut ema, start, mut seconds) = if opts.resume && state_path.exists() {
         let text = std::fs::read_to_string(&state_path).map_err(|e| io_err(&state_path, e))?;
         let state: CheckpointState =
             serde_json::from_str(&text).map_err(|e| io_err(&state_path, e))?;
@@ -237,20 +234,24 @@ pub fn train(
         if state.config.model != config.model || state.seed != p.seed {
             return Err(resume_err("the model config or seed differs".into()));
         }
-        let (_, model) = weights::load(&ckpt.join("model.mpw"), &device)?;
+        if state.config.train.backend != p.backend {
+            return Err(resume_err(format!(
+                "it was trained with backend `{}`, this run asks for `{}`",
+                state.config.train.backend, p.backend
+            )));
+        }
+        let engine = Engine::load(&ckpt, p, state.step)?;
         let ema_bytes =
             std::fs::read(ckpt.join("ema.mpw")).map_err(|e| io_err(&ckpt.join("ema.mpw"), e))?;
         let (_, _, ema) = weights::decode(&ema_bytes, &ckpt.join("ema.mpw"))?;
-        optim = optim
-            .load(ckpt.join("optim.bpk"))
-            .map_err(|e| io_err(&ckpt.join("optim.bpk"), format!("{e:?}")))?;
         tracing::info!("resuming at step {}", state.step);
-        (model, ema, state.step, state.seconds)
+        (engine, ema, state.step, state.seconds)
     } else {
-        let model = weights::with_index_ids(config.model.init(&device, p.seed));
-        let ema = weights::parameters(&model);
-        (model, ema, 0, 0.0)
+        let engine = Engine::fresh(&config.model, p);
+        let ema = engine.params().into_owned();
+        (engine, ema, 0, 0.0)
     };
+    let backend = engine.label();
     let num_params: usize = ema.iter().map(|e| e.values.len()).sum();
     let stop = opts.stop_at.unwrap_or(p.steps);
 
@@ -286,22 +287,15 @@ pub fn train(
     for step in start..stop {
         let t0 = Instant::now();
         let (x0, xt, ts, len) = draw_batch(data, &groups, &schedule, p.batch, p.seed, step);
-        let shape = [p.batch, len, FEATURE_DIM];
-        let x0 = Tensor::<3>::from_data(TensorData::new(x0, shape), &device);
-        let xt = Tensor::<3>::from_data(TensorData::new(xt, shape), &device);
-        let pred = model.forward(xt, &ts);
-        let loss = (pred - x0).powi_scalar(2).mean();
-        let loss_value: f32 = loss.clone().into_scalar();
+        let lr = p.lr_at(step);
+        let loss_value = engine.step(x0, xt, &ts, len, lr, p)?;
         if !loss_value.is_finite() {
             return Err(TrainError::Diverged {
                 step,
                 loss: loss_value,
             });
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let lr = p.lr_at(step);
-        model = optim.step(lr, model, grads);
-        update_ema(&mut ema, &weights::parameters(&model), p.ema_decay, step);
+        update_ema(&mut ema, &engine.params(), p.ema_decay, step);
         let dt = t0.elapsed().as_secs_f64();
         step_times.push(dt);
         recent.push(loss_value as f64);
@@ -313,7 +307,7 @@ pub fn train(
         bar.inc(1);
         if (step + 1) % p.checkpoint_every == 0 || step + 1 == stop {
             log.flush().map_err(|e| io_err(&log_path, e))?;
-            save_checkpoint(&ckpt, &model, &ema, &optim, config, data, step + 1, seconds)?;
+            save_checkpoint(&ckpt, &engine, &ema, config, data, step + 1, seconds)?;
             tracing::info!(
                 "step {}: loss {loss_value:.4}, checkpoint written",
                 step + 1
@@ -364,12 +358,10 @@ fn update_ema(ema: &mut [NamedParam], params: &[NamedParam], decay: f64, step: u
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn save_checkpoint(
     dir: &Path,
-    model: &Prior,
+    engine: &Engine,
     ema: &[NamedParam],
-    optim: &ModuleOptimizer,
     config: &TrainConfig,
     data: &Dataset,
     step: usize,
@@ -378,12 +370,8 @@ fn save_checkpoint(
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     // The state file goes last and names the step: a crash before it leaves the old state.
     let _ = std::fs::remove_file(dir.join("state.json"));
-    weights::save(model, &config.model, &dir.join("model.mpw"), Dtype::F32)?;
+    engine.save(dir, &config.model)?;
     weights::save_params(&config.model, ema, &dir.join("ema.mpw"), Dtype::F32)?;
-    let optim_path = dir.join("optim.bpk");
-    optim
-        .save(&optim_path)
-        .map_err(|e| io_err(&optim_path, format!("{e:?}")))?;
     let state = CheckpointState {
         version: CHECKPOINT_VERSION,
         step,

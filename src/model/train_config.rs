@@ -96,7 +96,8 @@ pub struct TrainParams {
     /// Seed of the initial weights and of every step's batch, timesteps and noise.
     #[serde(default)]
     pub seed: u64,
-    /// `flex` (CPU) or `wgpu` (with the `wgpu` feature and a GPU; else flex with a warning).
+    /// `fast` (the plain-f32 gemm engine, CPU), `flex` (burn on the CPU) or `wgpu` (burn with
+    /// the `wgpu` feature and a GPU; else flex with a warning).
     #[serde(default = "d_backend")]
     pub backend: String,
 }
@@ -167,8 +168,11 @@ impl TrainParams {
         }
         check_range("ema-decay", self.ema_decay, 0.0..1.0)?;
         check_count("checkpoint-every", self.checkpoint_every, 1..=usize::MAX)?;
-        if !matches!(self.backend.as_str(), "flex" | "wgpu") {
-            return Err(ParamError::new("backend", "must be `flex` or `wgpu`"));
+        if !matches!(self.backend.as_str(), "fast" | "flex" | "wgpu") {
+            return Err(ParamError::new(
+                "backend",
+                "must be `fast`, `flex` or `wgpu`",
+            ));
         }
         Ok(())
     }

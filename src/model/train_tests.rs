@@ -58,8 +58,15 @@ fn losses(out: &Path) -> Vec<String> {
 
 #[test]
 fn resume_continues_bit_identically_and_runs_are_deterministic() {
+    for backend in ["flex", "fast"] {
+        resume_is_bit_identical(backend);
+    }
+}
+
+fn resume_is_bit_identical(backend: &str) {
     let data = tiny_data();
-    let config = tiny_config(4);
+    let mut config = tiny_config(4);
+    config.train.backend = backend.into();
     let dir = tempfile::tempdir().unwrap();
     let (a, b, c) = (
         dir.path().join("a"),
@@ -109,8 +116,15 @@ fn resume_refuses_another_data_set() {
 
 #[test]
 fn the_loss_falls_on_the_fixture_clips() {
+    for backend in ["flex", "fast"] {
+        loss_falls(backend);
+    }
+}
+
+fn loss_falls(backend: &str) {
     let data = tiny_data();
     let mut config = tiny_config(60);
+    config.train.backend = backend.into();
     config.train.batch = 8;
     config.train.lr = 3e-3;
     config.train.warmup = 5;
@@ -122,7 +136,7 @@ fn the_loss_falls_on_the_fixture_clips() {
         .collect();
     let first: f64 = l[..10].iter().sum::<f64>() / 10.0;
     let last: f64 = l[50..].iter().sum::<f64>() / 10.0;
-    assert!(last < 0.8 * first, "loss {first:.4} → {last:.4}");
+    assert!(last < 0.8 * first, "{backend}: loss {first:.4} → {last:.4}");
 }
 
 #[test]
