@@ -73,6 +73,11 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
         dno,
     ),
     (
+        "sdf",
+        "SDF bake of the 16k-triangle open YCB gelatin box and the multi-part stool (bake_s), with the sign mismatch of the field and of the fast winding number against the exact winding number on 100 000 random points, and the near-surface error p99",
+        sdf,
+    ),
+    (
         "grasp",
         "6000 annealing steps of one hand's batch (8 frames x 8 wrist perturbations) on a box",
         grasp,
@@ -84,18 +89,9 @@ pub const BENCHES: &[(&str, &str, BenchFn)] = &[
     ),
 ];
 
-/// Median of a sample (sorted copy; the mean of the middle two for an even count).
+/// Median of a sample (the mean of the middle two for an even count; NaN when empty).
 pub fn median(xs: &[f64]) -> f64 {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+    crate::stats::median(xs).unwrap_or(f64::NAN)
 }
 
 /// Time `f` `runs` times; the seconds of each.
@@ -272,6 +268,17 @@ fn prior(args: &BenchArgs) -> anyhow::Result<BenchResult> {
             ("forward_mdm_burn_s".into(), mdm.forward_burn_s),
             ("dno_step_mdm_burn_s".into(), mdm.dno_step_burn_s),
         ]),
+    })
+}
+
+fn sdf(args: &BenchArgs) -> anyhow::Result<BenchResult> {
+    let runs = args.runs.clamp(1, 3);
+    let extra = crate::bench_sdf::figures(runs)?;
+    Ok(BenchResult {
+        name: "sdf".into(),
+        median_s: extra.get("gelatin_box_bake_s").copied().unwrap_or(f64::NAN),
+        runs,
+        extra,
     })
 }
 

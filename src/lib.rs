@@ -3,7 +3,7 @@
 //! Layers, top first. A module imports only modules of its own line or of lines below it, and
 //! no two modules import each other (`tests/layers.rs` checks both, also between the files of
 //! each module):
-//! - [`cli`], [`cli_cache`], [`cli_plot`], [`cli_prior`], [`bench`]: the command line and `mochi bench`.
+//! - [`cli`], [`cli_cache`], [`cli_plot`], [`cli_prior`], [`bench`], [`bench_sdf`]: the command line and `mochi bench`.
 //! - [`assets`], [`assets_prior`]: the builders of the bundled assets (`mochi assets …`).
 //! - [`steps`]: one file per pipeline step, registered with the engine.
 //! - [`dno`]: Stage 2, per-person DNO of the bodies through the prior.
@@ -18,8 +18,9 @@
 //! - [`io`]: readers and writers of the scene formats, meshes, BVH and the CMU clips.
 //! - [`display`]: what the renderers draw alike (person palette, contact markers).
 //! - [`geom`]: geometry (interpolation, mesh queries, the baked SDF, surface sampling, shapes).
-//! - [`scene`], [`seed`]: the data model and the shared body vocabulary (the skeleton table,
-//!   [`scene::Hand`], frame ranges and contact phases); sub-seeds of a step's seed.
+//! - [`scene`], [`seed`], [`stats`]: the data model and the shared body vocabulary (the skeleton
+//!   table, [`scene::Hand`], frame ranges and contact phases); sub-seeds of a step's seed; the
+//!   median.
 //! - [`graph`], [`cache`], [`config`]: the engine — a content-hashed dataflow graph with an
 //!   on-disk cache. It knows nothing about bodies, hands or objects and imports only itself.
 
@@ -27,6 +28,7 @@ pub mod assets;
 pub mod assets_prior;
 pub mod backend;
 pub mod bench;
+pub mod bench_sdf;
 pub mod cache;
 pub mod cli;
 pub mod cli_cache;
@@ -47,4 +49,5 @@ pub mod motion;
 pub mod plot;
 pub mod scene;
 pub mod seed;
+pub mod stats;
 pub mod steps;

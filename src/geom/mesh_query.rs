@@ -19,16 +19,19 @@
 //! - otherwise (open, non-manifold, inconsistently oriented or with near-duplicate vertices): the
 //!   **generalised winding number** `w(p) = Σ Ω_f(p) / 4π` (Jacobson et al. 2013, solid angle `Ω_f`
 //!   of each face seen from `p`), inside iff `|w| ≥ 0.5`. It degrades gracefully with holes and
-//!   ignores the global orientation, but costs `O(faces)` per query inside the bounding box
-//!   (points outside it are outside; the SDF bake of SPEC §5 amortises the rest).
+//!   ignores the global orientation. It is evaluated hierarchically ([`WindingTree`], Barill et
+//!   al. 2018: far clusters of faces by their dipole term, near faces exactly), `O(log faces)`
+//!   per query instead of `O(faces)`; points outside the bounding box are outside without a
+//!   query. [`MeshQuery::winding_number`] is the exact per-face sum, for checks.
 
 use std::collections::HashMap;
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use parry3d::query::{PointQuery, PointQueryWithLocation};
 use parry3d::shape::{TriMesh, TriMeshFlags, TrianglePointLocation};
 use thiserror::Error;
 
+use super::winding::{WindingTree, solid_angle};
 use crate::scene::Mesh;
 
 /// Why a [`MeshQuery`] could not be built.
@@ -78,6 +81,8 @@ pub struct SurfacePoint {
 pub struct MeshQuery {
     trimesh: TriMesh,
     watertight: bool,
+    /// The winding-number hierarchy of a mesh that is not watertight.
+    winding: Option<WindingTree>,
 }
 
 impl MeshQuery {
@@ -141,6 +146,14 @@ impl MeshQuery {
                 f.swap(1, 2);
             }
         }
+        let winding = (!watertight).then(|| {
+            WindingTree::new(
+                faces
+                    .iter()
+                    .map(|f| f.map(|i| vertices[i as usize].as_dvec3()))
+                    .collect(),
+            )
+        });
         let trimesh = TriMesh::with_flags(
             vertices,
             faces,
@@ -150,6 +163,7 @@ impl MeshQuery {
         Ok(Self {
             trimesh,
             watertight,
+            winding,
         })
     }
 
@@ -233,7 +247,17 @@ impl MeshQuery {
         })
     }
 
-    /// Generalised winding number of the mesh at `p` (≈ ±1 inside a closed mesh, 0 outside).
+    /// The hierarchical winding number at `p` ([`WindingTree`]; the exact sum for a watertight
+    /// mesh, which keeps no tree).
+    pub fn fast_winding_number(&self, p: Vec3) -> f64 {
+        match &self.winding {
+            Some(tree) => tree.winding_number(p.as_dvec3()),
+            None => self.winding_number(p),
+        }
+    }
+
+    /// Generalised winding number of the mesh at `p` (≈ ±1 inside a closed mesh, 0 outside):
+    /// the exact sum over every face.
     pub fn winding_number(&self, p: Vec3) -> f64 {
         let p = p.as_dvec3();
         let v = self.trimesh.vertices();
@@ -250,25 +274,14 @@ impl MeshQuery {
     }
 
     /// Fallback inside test; a point outside the bounding box is outside (a separating plane
-    /// keeps the total solid angle below 2π), which skips the `O(faces)` sum.
+    /// keeps the total solid angle below 2π), which skips the query.
     fn winding_inside(&self, p: Vec3) -> bool {
         let aabb = self.trimesh.local_aabb();
         if p.cmplt(aabb.mins).any() || p.cmpgt(aabb.maxs).any() {
             return false;
         }
-        self.winding_number(p).abs() >= 0.5
+        self.fast_winding_number(p).abs() >= 0.5
     }
-}
-
-/// Signed solid angle of the triangle `(a, b, c)` (vectors from the viewpoint), Van Oosterom &
-/// Strackee; positive when the triangle is counter-clockwise seen from the viewpoint's outside.
-fn solid_angle(a: DVec3, b: DVec3, c: DVec3) -> f64 {
-    let (la, lb, lc) = (a.length(), b.length(), c.length());
-    let num = a.dot(b.cross(c));
-    let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-    // The triangle is seen from outside when its normal points away from the viewpoint; the
-    // convention below makes a closed outward mesh give +4π at interior points.
-    2.0 * num.atan2(den)
 }
 
 /// Every directed edge once and its reverse once.

@@ -4,5 +4,7 @@
 pub mod interp;
 pub mod mesh_query;
 pub mod sdf;
+pub mod sdf_sign;
 pub mod shapes;
 pub mod surface;
+pub mod winding;

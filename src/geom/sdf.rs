@@ -17,9 +17,11 @@
 //!   interpolation error, ≪ 1 mm for the default parameters) only where a bricked cell meets an
 //!   unbricked one, i.e. at least `band` away from the surface.
 //!
-//! Node values are exact signed distances from [`MeshQuery::signed_distance`] (negative inside;
-//! the sign comes from parry3d's pseudo-normals for watertight meshes and from the generalised
-//! winding number otherwise, so open meshes get a robust sign too).
+//! Node values are exact distances (parry3d), negative inside. A watertight mesh's sign is
+//! parry3d's pseudo-normal test at every node ([`MeshQuery::signed_distance`]); any other mesh
+//! (open, several parts, non-manifold) gets the generalised winding number's sign, queried only
+//! once per component of nodes that provably lie on one side ([`super::sdf_sign`]), so the bake
+//! of a 16k-triangle open scan takes about a second instead of minutes.
 //!
 //! The bake is parallel (rayon over z-slices of the coarse grid, then over bricks); every value
 //! is computed independently at a position that does not depend on the schedule, so the result
@@ -30,7 +32,10 @@
 //!
 //! **Size cap.** When the coarse grid alone would exceed `max_cells` nodes, or coarse nodes plus
 //! half the brick nodes would, `voxel` is multiplied by 1.25 and the bake starts again (the fine voxel
-//! `voxel / refine` grows with it); the voxel actually used is [`SdfGrid::voxel`].
+//! `voxel / refine` grows with it); the voxel actually used is [`SdfGrid::voxel`]. The node
+//! count is known before any brick is baked and, for a mesh that is not watertight, before any
+//! sign is decided (the brick test needs unsigned distances only), so a retry costs one pass of
+//! unsigned coarse distances.
 //!
 //! **Outside the grid box** the field is `sample(c) + |p − c|`, `c` the point clamped to the box
 //! (a lower bound-like continuation that stays continuous across the box); its gradient is the
@@ -43,6 +48,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::geom::mesh_query::{MeshQuery, MeshQueryError};
+use crate::geom::sdf_sign::{Coarse, sign_brick, sign_coarse};
 use crate::scene::Mesh;
 
 /// Marker of a coarse cell without a fine brick.
@@ -291,6 +297,7 @@ impl SdfGrid {
         p: &SdfParams,
     ) -> Option<Self> {
         let [nx, ny, nz] = dims.map(|d| d as usize);
+        let exact = query.is_watertight();
         let mut values = vec![0.0f32; nx * ny * nz];
         values
             .par_chunks_mut(nx * ny)
@@ -299,13 +306,20 @@ impl SdfGrid {
                 for y in 0..ny {
                     for x in 0..nx {
                         let q = origin + Vec3::new(x as f32, y as f32, z as f32) * voxel;
-                        slice[x + nx * y] = query.signed_distance(q);
+                        slice[x + nx * y] = if exact {
+                            query.signed_distance(q)
+                        } else {
+                            query.distance(q)
+                        };
                     }
                 }
             });
 
         let refine = p.refine;
         if refine == 1 || p.band <= 0.0 {
+            if !exact {
+                sign_coarse(query, origin, voxel, [nx, ny, nz], &mut values);
+            }
             return Some(Self {
                 origin,
                 voxel,
@@ -344,6 +358,10 @@ impl SdfGrid {
         if (cells.len().saturating_mul(per) / 2).saturating_add(values.len()) > p.max_cells {
             return None;
         }
+        // Signs only once the grid fits (the brick test above needs distances alone).
+        if !exact {
+            sign_coarse(query, origin, voxel, [nx, ny, nz], &mut values);
+        }
         let fine = voxel / refine as f32;
         let mut bricks = vec![0i16; cells.len() * per];
         bricks
@@ -351,6 +369,7 @@ impl SdfGrid {
             .zip(cells.par_iter())
             .for_each(|(brick, &[x, y, z])| {
                 let r = refine as usize;
+                let mut positions = Vec::with_capacity(per);
                 for l in 0..n1 {
                     for j in 0..n1 {
                         for i in 0..n1 {
@@ -359,10 +378,31 @@ impl SdfGrid {
                                 (y * r + j) as f32,
                                 (z * r + l) as f32,
                             );
-                            brick[i + n1 * (j + n1 * l)] =
-                                encode_brick(query.signed_distance(origin + g * fine));
+                            positions.push(origin + g * fine);
                         }
                     }
+                }
+                let mut d: Vec<f32> = positions
+                    .iter()
+                    .map(|&q| {
+                        if exact {
+                            query.signed_distance(q)
+                        } else {
+                            query.distance(q)
+                        }
+                    })
+                    .collect();
+                if !exact {
+                    let coarse = Coarse {
+                        values: &values,
+                        dims: [nx, ny, nz],
+                        origin,
+                        voxel,
+                    };
+                    sign_brick(query, &coarse, [x, y, z], r, &positions, &mut d);
+                }
+                for (b, v) in brick.iter_mut().zip(&d) {
+                    *b = encode_brick(*v);
                 }
             });
         Some(Self {

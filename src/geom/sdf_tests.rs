@@ -168,11 +168,13 @@ fn near_surface_error_is_at_most_a_millimetre() {
             pct(&all, 0.99) * 1e3,
             grid.memory_bytes() as f64 / 1e6,
         );
-        // The SPEC's ≤ 1 mm holds for 99 % of the band (measured p99: stool 0.61, table 0.55,
+        // The SPEC's ≤ 1 mm holds for 99 % of the band (measured p99: stool 0.62, table 0.55,
         // box 0.09 mm); the rare larger errors sit where the exact field itself is
-        // discontinuous or kinked, or its winding-number sign flips near an open edge.
+        // discontinuous or kinked, or where the winding number crosses ½ in free space next to
+        // an open edge: the per-point reference flips there while the bake signs a whole
+        // component at once (sdf v4; stool max 4.98 mm, was 3.9 with per-node signs).
         assert!(pct(&band, 0.99) <= 1.0e-3, "{name}: p99 within the band");
-        assert!(pct(&band, 1.0) <= 4e-3, "{name}: max within the band");
+        assert!(pct(&band, 1.0) <= 6e-3, "{name}: max within the band");
     }
 }
 
@@ -380,4 +382,32 @@ fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// The open 16k-triangle YCB gelatin box: the baked sign (one winding-number query per
+/// component, `sdf_sign`) against the exact per-face winding number at random points of the
+/// padded box.
+#[test]
+fn an_open_scan_gets_the_exact_winding_sign() {
+    let mesh = asset("gelatin_box.ply");
+    let params = SdfParams::default();
+    let grid = SdfGrid::bake(&mesh, &params).unwrap();
+    let q = MeshQuery::new(&mesh).unwrap();
+    assert!(!q.is_watertight());
+    let (lo, hi) = q.bounds();
+    let (lo, hi) = (
+        lo - Vec3::splat(params.padding),
+        hi + Vec3::splat(params.padding),
+    );
+    let mut rng = crate::seed::SplitMix(3);
+    let mut wrong = 0;
+    let n = 2000;
+    for _ in 0..n {
+        let p = lo + (hi - lo) * Vec3::new(rng.unit(), rng.unit(), rng.unit());
+        let inside = q.winding_number(p).abs() >= 0.5;
+        if q.distance(p) > 1e-4 && (grid.sample(p) < 0.0) != inside {
+            wrong += 1;
+        }
+    }
+    assert!(wrong * 1000 <= n, "{wrong} of {n} signs differ");
 }

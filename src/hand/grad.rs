@@ -473,17 +473,8 @@ fn bench_inputs(n: usize) -> ([f32; POSE_DIM], Vec<Vec3>) {
     (h, g)
 }
 
-fn median_of(mut xs: Vec<f64>) -> f64 {
-    if xs.is_empty() {
-        return f64::NAN;
-    }
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
+fn median_of(xs: Vec<f64>) -> f64 {
+    crate::stats::median(&xs).unwrap_or(f64::NAN)
 }
 
 /// Median seconds of one [`forward_with_tape`] (full skinning) + dense [`backward`] over all

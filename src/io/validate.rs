@@ -65,13 +65,9 @@ pub fn person_from_array(
     })
 }
 
-fn median(mut v: Vec<f32>) -> f32 {
-    v.sort_by(f32::total_cmp);
-    match v.len() {
-        0 => 0.0,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
+fn median(v: Vec<f32>) -> f32 {
+    let v: Vec<f64> = v.into_iter().map(f64::from).collect();
+    crate::stats::median(&v).unwrap_or(0.0) as f32
 }
 
 /// Check a person: 22 or 52 joints, T ≥ 1, finite positions (the error names frame and joint),

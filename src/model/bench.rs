@@ -137,20 +137,14 @@ pub fn bench_train(config: &PriorConfig, batch: usize, frames: usize, runs: usiz
 /// The median seconds of `runs` calls of `f`, after one untimed warm-up call.
 fn median(runs: usize, mut f: impl FnMut()) -> f64 {
     f();
-    let mut times: Vec<f64> = (0..runs)
+    let times: Vec<f64> = (0..runs)
         .map(|_| {
             let start = Instant::now();
             f();
             start.elapsed().as_secs_f64()
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    let mid = times.len() / 2;
-    if times.len() % 2 == 1 {
-        times[mid]
-    } else {
-        0.5 * (times[mid - 1] + times[mid])
-    }
+    crate::stats::median(&times).unwrap_or(f64::NAN)
 }
 
 #[cfg(test)]

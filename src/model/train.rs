@@ -329,7 +329,7 @@ pub fn train(
             tail.iter().sum::<f64>() / tail.len() as f64
         },
         seconds,
-        median_s_per_step: median(&mut step_times),
+        median_s_per_step: crate::stats::median(&step_times).unwrap_or(f64::NAN),
         data_hash: data.data_hash.clone(),
         num_params,
         backend: backend.to_string(),
@@ -338,14 +338,6 @@ pub fn train(
     let json = serde_json::to_string_pretty(&summary).map_err(|e| io_err(&opts.out, e))?;
     write_file(&opts.out.join("train.json"), json.as_bytes())?;
     Ok(summary)
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// e ← d e + (1 − d) θ, d = min(decay, (1 + step)/(10 + step)).

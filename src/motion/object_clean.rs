@@ -142,22 +142,11 @@ impl Track {
 
 /// Robust location and scale `(median, max(1.4826·MAD, floor))` of the finite values of `x`.
 fn robust_stats(x: &[f64], floor: f64) -> (f64, f64) {
-    let median = |v: &mut Vec<f64>| -> f64 {
-        if v.is_empty() {
-            return 0.0;
-        }
-        v.sort_unstable_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    };
-    let mut v: Vec<f64> = x.iter().copied().filter(|x| x.is_finite()).collect();
-    let med = median(&mut v);
-    let mut dev: Vec<f64> = v.iter().map(|x| (x - med).abs()).collect();
-    let scale = (MAD_TO_SIGMA * median(&mut dev)).max(floor);
+    let median = |v: &[f64]| crate::stats::median(v).unwrap_or(0.0);
+    let v: Vec<f64> = x.iter().copied().filter(|x| x.is_finite()).collect();
+    let med = median(&v);
+    let dev: Vec<f64> = v.iter().map(|x| (x - med).abs()).collect();
+    let scale = (MAD_TO_SIGMA * median(&dev)).max(floor);
     (
         med,
         if scale.is_finite() && scale > 0.0 {

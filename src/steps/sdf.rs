@@ -12,7 +12,9 @@
 //! - Export: none (the grid is an intermediate).
 //!
 //! Versions: 1 — first version; 2 — the `object` input; 3 — 16-bit bricks, tighter brick test
-//! (twice the bricks fit the size cap: finer bricks on large objects).
+//! (twice the bricks fit the size cap: finer bricks on large objects); 4 — meshes that are not
+//! watertight get their signs from the hierarchical winding number once per component of nodes
+//! on one side ([`crate::geom::sdf_sign`]; watertight meshes are unchanged), 30–300× faster.
 
 use crate::geom::sdf::{SdfGrid, SdfParams};
 use crate::graph::step::{ParamError, check_positive};
@@ -41,7 +43,7 @@ fn one() -> f32 {
 
 impl Step for Sdf {
     const NAME: &'static str = "sdf";
-    const VERSION: u32 = 3;
+    const VERSION: u32 = 4;
     type Params = SdfStepParams;
     type Output = SdfGrid;
 
