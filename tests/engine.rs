@@ -716,3 +716,36 @@ fn sweep_variants_with_equal_keys_run_once_and_the_others_hit() {
         std::fs::read(fx.path("out/len/f=1,src=b/len.txt")).unwrap()
     );
 }
+
+/// A zipped axis that repeats a value (one source for two factors, as the ablation pipeline
+/// pairs one layout with six ablations): the steps that see only that axis get a variant per
+/// zip position, named by every axis of the variant, so no two nodes share a name; a step
+/// whose own axes already tell its variants apart keeps its short name.
+#[test]
+fn zipped_variants_that_repeat_a_value_get_unique_names() {
+    let fx = Fixture::new();
+    let zip = SWEEP
+        .replace("seed = 9\n", "seed = 9\nsweep-mode = \"zip\"\n")
+        .replace(
+            "values = [\"a.txt\", \"b.txt\"]",
+            "values = [\"a.txt\", \"a.txt\"]",
+        );
+    std::fs::write(fx.path("pipe.toml"), zip).unwrap();
+    let r = fx.run();
+    let mut names: Vec<&str> = r.log.events.iter().map(|e| e.node.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(
+        names,
+        [
+            "len[f=1,src=a]",
+            "len[f=2,src=a]",
+            "noise[f=1,src=a,seed=1]",
+            "noise[f=2,src=a,seed=2]",
+            "read[f=1,src=a,seed=1]",
+            "read[f=2,src=a,seed=2]",
+            "sum",
+        ]
+    );
+    // The two `read` variants have one key: computed once, the other a hit.
+    assert_eq!(r.log.hits().len(), 1, "{:?}", r.log.hits());
+}

@@ -83,6 +83,8 @@ pub struct MeshQuery {
     watertight: bool,
     /// The winding-number hierarchy of a mesh that is not watertight.
     winding: Option<WindingTree>,
+    /// Every edge is crossed as often in each direction (see [`MeshQuery::is_closed_cycle`]).
+    closed_cycle: bool,
 }
 
 impl MeshQuery {
@@ -141,6 +143,7 @@ impl MeshQuery {
         }
 
         let watertight = is_closed_and_oriented(&faces);
+        let closed_cycle = watertight || is_closed_cycle(&faces);
         if watertight && signed_volume(&vertices, &faces) < 0.0 {
             for f in &mut faces {
                 f.swap(1, 2);
@@ -164,12 +167,22 @@ impl MeshQuery {
             trimesh,
             watertight,
             winding,
+            closed_cycle,
         })
     }
 
     /// Whether the cleaned mesh is closed and consistently oriented (exact inside test).
     pub fn is_watertight(&self) -> bool {
         self.watertight
+    }
+
+    /// Whether every undirected edge is used as often from `a` to `b` as from `b` to `a` (the
+    /// faces form a cycle: several closed parts, touching or overlapping, non-manifold edges).
+    /// Then the winding number is an integer off the surface and constant between surface
+    /// crossings; an open mesh (holes) or one with flipped faces is not a cycle, and its
+    /// winding number varies continuously through free space.
+    pub fn is_closed_cycle(&self) -> bool {
+        self.closed_cycle
     }
 
     /// Axis-aligned bounds `(min, max)` of the cleaned mesh, object frame.
@@ -295,6 +308,18 @@ fn is_closed_and_oriented(faces: &[[u32; 3]]) -> bool {
     directed
         .iter()
         .all(|(&(a, b), &count)| count == 1 && directed.get(&(b, a)) == Some(&1))
+}
+
+/// Every undirected edge as often in each direction.
+fn is_closed_cycle(faces: &[[u32; 3]]) -> bool {
+    let mut balance: HashMap<(u32, u32), i64> = HashMap::with_capacity(faces.len() * 3);
+    for f in faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            *balance.entry((a.min(b), a.max(b))).or_insert(0) += if a < b { 1 } else { -1 };
+        }
+    }
+    balance.values().all(|&c| c == 0)
 }
 
 /// Signed volume enclosed by the faces (positive for an outward-oriented closed mesh).

@@ -229,3 +229,32 @@ proptest! {
         prop_assert!((q.winding_number(p).abs() >= 0.5) == (expected < 0.0) || expected.abs() < 1e-4);
     }
 }
+
+#[test]
+fn closed_cycles_are_told_from_open_and_flipped_meshes() {
+    use crate::geom::shapes::centered_box;
+    let closed = centered_box(Vec3::splat(0.1));
+    let q = MeshQuery::new(&closed).unwrap();
+    assert!(q.is_watertight() && q.is_closed_cycle());
+    // Two overlapping closed boxes: not watertight (non-manifold as one mesh), still a cycle.
+    let mut two = closed.clone();
+    let n = two.vertices.len() as u32;
+    two.vertices.extend(
+        closed
+            .vertices
+            .iter()
+            .map(|v| *v + Vec3::new(0.05, 0.0, 0.0)),
+    );
+    two.faces
+        .extend(closed.faces.iter().map(|f| f.map(|i| i + n)));
+    let q = MeshQuery::new(&two).unwrap();
+    assert!(q.is_closed_cycle());
+    // Without one face: open.
+    let mut open = closed.clone();
+    open.faces.pop();
+    assert!(!MeshQuery::new(&open).unwrap().is_closed_cycle());
+    // One face flipped: closed but not a cycle.
+    let mut flipped = closed.clone();
+    flipped.faces[0].swap(1, 2);
+    assert!(!MeshQuery::new(&flipped).unwrap().is_closed_cycle());
+}

@@ -19,9 +19,14 @@
 //!
 //! Node values are exact distances (parry3d), negative inside. A watertight mesh's sign is
 //! parry3d's pseudo-normal test at every node ([`MeshQuery::signed_distance`]); any other mesh
-//! (open, several parts, non-manifold) gets the generalised winding number's sign, queried only
-//! once per component of nodes that provably lie on one side ([`super::sdf_sign`]), so the bake
-//! of a 16k-triangle open scan takes about a second instead of minutes.
+//! gets the generalised winding number's sign, evaluated hierarchically
+//! ([`super::winding::WindingTree`], so the bake of a 16k-triangle open scan takes about a
+//! second instead of minutes). Where the winding number is constant between surface crossings
+//! (the faces form a closed cycle: several closed parts, overlapping or non-manifold,
+//! [`MeshQuery::is_closed_cycle`]) it is queried only once per component of nodes that provably
+//! lie on one side ([`super::sdf_sign`]); an open mesh (holes) is queried at every node, since
+//! its winding number varies through free space (a box without its lid is inside at the centre,
+//! w = 5/6, though the centre sees the outside through the hole).
 //!
 //! The bake is parallel (rayon over z-slices of the coarse grid, then over bricks); every value
 //! is computed independently at a position that does not depend on the schedule, so the result
@@ -297,7 +302,10 @@ impl SdfGrid {
         p: &SdfParams,
     ) -> Option<Self> {
         let [nx, ny, nz] = dims.map(|d| d as usize);
-        let exact = query.is_watertight();
+        // Per node: parry3d's exact sign (watertight) or the winding number (open or flipped
+        // faces); by components ([`sign_coarse`], [`sign_brick`]) where the winding number is
+        // constant between surface crossings (closed cycles: several parts, non-manifold).
+        let per_node = query.is_watertight() || !query.is_closed_cycle();
         let mut values = vec![0.0f32; nx * ny * nz];
         values
             .par_chunks_mut(nx * ny)
@@ -306,7 +314,7 @@ impl SdfGrid {
                 for y in 0..ny {
                     for x in 0..nx {
                         let q = origin + Vec3::new(x as f32, y as f32, z as f32) * voxel;
-                        slice[x + nx * y] = if exact {
+                        slice[x + nx * y] = if per_node {
                             query.signed_distance(q)
                         } else {
                             query.distance(q)
@@ -317,7 +325,7 @@ impl SdfGrid {
 
         let refine = p.refine;
         if refine == 1 || p.band <= 0.0 {
-            if !exact {
+            if !per_node {
                 sign_coarse(query, origin, voxel, [nx, ny, nz], &mut values);
             }
             return Some(Self {
@@ -359,7 +367,7 @@ impl SdfGrid {
             return None;
         }
         // Signs only once the grid fits (the brick test above needs distances alone).
-        if !exact {
+        if !per_node {
             sign_coarse(query, origin, voxel, [nx, ny, nz], &mut values);
         }
         let fine = voxel / refine as f32;
@@ -385,14 +393,14 @@ impl SdfGrid {
                 let mut d: Vec<f32> = positions
                     .iter()
                     .map(|&q| {
-                        if exact {
+                        if per_node {
                             query.signed_distance(q)
                         } else {
                             query.distance(q)
                         }
                     })
                     .collect();
-                if !exact {
+                if !per_node {
                     let coarse = Coarse {
                         values: &values,
                         dims: [nx, ny, nz],

@@ -1,6 +1,9 @@
-//! Signs for the SDF bake of a mesh that is not watertight, with as few winding-number queries
-//! as the geometry allows ([`super::sdf`] uses it; a watertight mesh keeps parry3d's exact
-//! pseudo-normal sign at every node).
+//! Signs for the SDF bake of a mesh whose faces form a closed cycle but that is not watertight
+//! (several closed parts, overlapping or non-manifold: [`MeshQuery::is_closed_cycle`]), with as
+//! few winding-number queries as the geometry allows ([`super::sdf`] uses it; a watertight mesh
+//! keeps parry3d's exact pseudo-normal sign at every node, an open mesh the winding number at
+//! every node). On a closed cycle the winding number is an integer off the surface and changes
+//! only across it, which is what makes one query per component exact.
 //!
 //! Every node first gets its unsigned distance `d` (parry3d). Two nodes `a`, `b` at distance
 //! `h` apart with `h < max(d_a, d_b)` lie on one side of the surface: one is inside the other's
@@ -18,10 +21,8 @@
 //!   boundary nodes (`h = voxel / refine`); a component takes the sign of its lowest-index
 //!   signed member, else a query.
 //!
-//! For an open mesh the winding number can cross ½ away from the surface (through a hole),
-//! where a component's sign and a per-node query may differ; `mochi bench sdf` measures the
-//! mismatch against the exact per-node winding number (0.006 % on the open 16k-triangle YCB
-//! gelatin box).
+//! `mochi bench sdf` measures the sign against the exact per-node winding number on 100 000
+//! random points.
 
 use glam::Vec3;
 

@@ -168,13 +168,11 @@ fn near_surface_error_is_at_most_a_millimetre() {
             pct(&all, 0.99) * 1e3,
             grid.memory_bytes() as f64 / 1e6,
         );
-        // The SPEC's ≤ 1 mm holds for 99 % of the band (measured p99: stool 0.62, table 0.55,
+        // The SPEC's ≤ 1 mm holds for 99 % of the band (measured p99: stool 0.61, table 0.55,
         // box 0.09 mm); the rare larger errors sit where the exact field itself is
-        // discontinuous or kinked, or where the winding number crosses ½ in free space next to
-        // an open edge: the per-point reference flips there while the bake signs a whole
-        // component at once (sdf v4; stool max 4.98 mm, was 3.9 with per-node signs).
+        // discontinuous or kinked, or its winding-number sign flips near an open edge.
         assert!(pct(&band, 0.99) <= 1.0e-3, "{name}: p99 within the band");
-        assert!(pct(&band, 1.0) <= 6e-3, "{name}: max within the band");
+        assert!(pct(&band, 1.0) <= 4e-3, "{name}: max within the band");
     }
 }
 
@@ -384,16 +382,16 @@ fn bench_queries(grid: &SdfGrid, n: usize) -> f64 {
     }
 }
 
-/// The open 16k-triangle YCB gelatin box: the baked sign (one winding-number query per
-/// component, `sdf_sign`) against the exact per-face winding number at random points of the
-/// padded box.
+/// The 16k-triangle YCB gelatin box scan (not watertight; its faces form a closed cycle, so
+/// the bake signs whole components with one winding-number query each, `sdf_sign`): the baked
+/// sign against the exact per-face winding number at random points of the padded box.
 #[test]
 fn an_open_scan_gets_the_exact_winding_sign() {
     let mesh = asset("gelatin_box.ply");
     let params = SdfParams::default();
     let grid = SdfGrid::bake(&mesh, &params).unwrap();
     let q = MeshQuery::new(&mesh).unwrap();
-    assert!(!q.is_watertight());
+    assert!(!q.is_watertight() && q.is_closed_cycle());
     let (lo, hi) = q.bounds();
     let (lo, hi) = (
         lo - Vec3::splat(params.padding),

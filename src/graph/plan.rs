@@ -6,7 +6,7 @@
 //! assignment, without inheriting their axes.
 
 use super::step::{DynStep, ParsedParams, Registry, SlotKind};
-use crate::config::{ConfigError, InputRef, PipelineConfig, SweepMode, SweepTarget};
+use crate::config::{ConfigError, InputRef, PipelineConfig, Sweep, SweepMode, SweepTarget};
 use petgraph::graph::{DiGraph, NodeIndex};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -189,6 +189,20 @@ pub fn plan(config: PipelineConfig, registry: &Registry) -> Result<Plan, ConfigE
         let s = &config.steps[*id];
         let step = kinds[id].clone();
         let my_axes = &axes[id];
+        // Names: the values of the step's own axes; where two of its variants would share a name
+        // (a zipped axis repeating a value, e.g. one layout for six ablations), every axis of the
+        // variant, so node names stay unique.
+        let short = |combo: &Vec<usize>| -> Vec<(usize, usize)> {
+            my_axes.iter().map(|a| (*a, combo[*a])).collect()
+        };
+        let full_names = {
+            let mut projections: BTreeSet<Vec<(usize, usize)>> = BTreeSet::new();
+            let mut names: BTreeSet<String> = BTreeSet::new();
+            combos
+                .iter()
+                .filter(|c| projections.insert(short(c)))
+                .any(|c| !names.insert(variant_name(id, &config.sweeps, &short(c))))
+        };
         let mut seen: BTreeSet<Vec<(usize, usize)>> = BTreeSet::new();
         for combo in &combos {
             let proj: Vec<(usize, usize)> = my_axes.iter().map(|a| (*a, combo[*a])).collect();
@@ -233,14 +247,12 @@ pub fn plan(config: PipelineConfig, registry: &Registry) -> Result<Plan, ConfigE
                     )
                 })
                 .collect();
-            let name = if assignment.is_empty() {
-                id.to_string()
+            let name = if full_names {
+                let all: Vec<(usize, usize)> =
+                    (0..config.sweeps.len()).map(|a| (a, combo[a])).collect();
+                variant_name(id, &config.sweeps, &all)
             } else {
-                let inner: Vec<String> = assignment
-                    .iter()
-                    .map(|(k, v)| format!("{k}={}", sanitize(v)))
-                    .collect();
-                format!("{id}[{}]", inner.join(","))
+                variant_name(id, &config.sweeps, &proj)
             };
             let parsed = step.parse_params(toml::Value::Table(params)).map_err(|e| {
                 let at = if assignment.is_empty() {
@@ -390,6 +402,21 @@ fn topo_steps(config: &PipelineConfig) -> Vec<&str> {
         .collect();
     ids.sort();
     ids.into_iter().map(|(_, k)| k).collect()
+}
+
+/// `id[axis=value,…]` for the (axis, value index) pairs, or `id` alone without any.
+fn variant_name(id: &str, sweeps: &[Sweep], pairs: &[(usize, usize)]) -> String {
+    if pairs.is_empty() {
+        return id.to_string();
+    }
+    let inner: Vec<String> = pairs
+        .iter()
+        .map(|&(a, vi)| {
+            let sw = &sweeps[a];
+            format!("{}={}", sw.name, sanitize(&value_text(&sw.values[vi])))
+        })
+        .collect();
+    format!("{id}[{}]", inner.join(","))
 }
 
 fn combinations(config: &PipelineConfig) -> Vec<Vec<usize>> {
