@@ -236,6 +236,28 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
     }
 }
 
+/// `--jobs` above this many threads per core is capped (a typo such as `--jobs 100000` would
+/// otherwise start that many threads).
+const MAX_JOBS_PER_CORE: usize = 4;
+
+/// An error and its causes on one line, `a: b: c`, leaving out a cause whose text the line
+/// already holds (errors that print their source inside their own message would otherwise
+/// repeat it: "step `x` failed: bad mesh: bad mesh: bad mesh").
+pub fn error_text(error: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in error.chain() {
+        let t = cause.to_string();
+        if text.contains(&t) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&t);
+    }
+    text
+}
+
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -259,7 +281,7 @@ pub fn main() -> ExitCode {
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("error: {:#}", f.error);
+            eprintln!("error: {}", error_text(&f.error));
             ExitCode::from(if f.bad_input { 2 } else { 1 })
         }
     }
@@ -456,7 +478,28 @@ fn run(args: RunArgs) -> Result<(), Failure> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&plan.config.name));
     let mut opts = RunOptions::new(&args.cache, &out);
-    opts.jobs = args.jobs;
+    opts.jobs = args.jobs.map(|j| {
+        let cap = MAX_JOBS_PER_CORE * std::thread::available_parallelism().map_or(1, |n| n.get());
+        if j > cap {
+            tracing::warn!("--jobs {j} is more than {MAX_JOBS_PER_CORE} per core; using {cap}");
+        }
+        j.clamp(1, cap)
+    });
+    for f in &args.force {
+        if !plan
+            .nodes
+            .iter()
+            .any(|n| &n.step_id == f || n.step.name() == f.as_str())
+        {
+            return Err(Failure {
+                bad_input: true,
+                error: anyhow::anyhow!(
+                    "--force `{f}`: no step id or step kind of that name in `{}`",
+                    args.pipeline.display()
+                ),
+            });
+        }
+    }
     opts.force = args.force.clone();
     opts.dry_run = args.dry_run;
     opts.progress = true;

@@ -29,6 +29,12 @@ pub enum CacheCommand {
 
 /// Run a `cache` subcommand on the cache folder `root`.
 pub fn run(cmd: CacheCommand, root: &Path) -> anyhow::Result<()> {
+    if !root.exists() {
+        anyhow::bail!("the cache folder `{}` does not exist", root.display());
+    }
+    if !root.is_dir() {
+        anyhow::bail!("`{}` is a file, not a cache folder", root.display());
+    }
     let store = Store::new(root);
     let entries = store.entries()?;
     match cmd {
@@ -72,9 +78,8 @@ pub fn run(cmd: CacheCommand, root: &Path) -> anyhow::Result<()> {
         }
         CacheCommand::Gc { older_than_days } => {
             let mut removed = 0usize;
-            for dir in store.leftovers()? {
-                std::fs::remove_dir_all(&dir)
-                    .with_context(|| format!("removing `{}`", dir.display()))?;
+            for path in store.leftovers()? {
+                Store::remove_leftover(&path)?;
                 removed += 1;
             }
             let now = std::time::SystemTime::now()

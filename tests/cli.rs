@@ -237,6 +237,13 @@ fn bad_input_exits_2_and_names_the_file() {
     );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("_joints.npy"), "{err}");
+    // The cause is said once, not once per error layer ("x: x: x").
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("error:"))
+        .unwrap_or_default();
+    let cause = line.rsplit(": ").next().unwrap_or_default();
+    assert_eq!(line.matches(cause).count(), 1, "{line}");
 }
 
 #[test]
@@ -351,4 +358,51 @@ fn benchmark_pipeline_runs_and_is_then_cached() {
     assert!(table.contains("| mochi |"), "{table}");
     let hands = std::fs::read_to_string(tmp.path().join("o/hand-table/table.md")).unwrap();
     assert!(hands.contains("| assemble |"), "{hands}");
+}
+
+#[test]
+fn force_naming_no_step_is_bad_input_and_absurd_jobs_are_capped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = demo_pipeline(tmp.path(), |s| s);
+    let o = mochi(
+        &[
+            "run",
+            p.to_str().unwrap(),
+            "--cache",
+            "c",
+            "--force",
+            "no-such-step",
+        ],
+        tmp.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no-such-step"), "{err}");
+    // 100 000 workers asked for: capped (with a warning), and the run completes.
+    let o = mochi(
+        &[
+            "run",
+            p.to_str().unwrap(),
+            "--cache",
+            "c",
+            "--jobs",
+            "100000",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn cache_commands_refuse_a_missing_folder_or_a_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("f"), b"x").unwrap();
+    for cmd in ["stats", "verify", "gc"] {
+        for (path, says) in [("missing", "does not exist"), ("f", "is a file")] {
+            let o = mochi(&["cache", cmd, "--cache", path], tmp.path());
+            assert!(!o.status.success(), "cache {cmd} --cache {path}");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains(says) && err.contains(path), "{err}");
+        }
+    }
 }

@@ -1,12 +1,18 @@
-//! The entry store: `<root>/v1/<step>/<key>/`.
+//! The entry store: `<root>/v2/<step>/<key>/`.
 //!
-//! Format version 1 (the `v1` folder; bump it and describe the change here when the layout
+//! Format version 2 (the `v2` folder; bump it and describe the change here when the layout
 //! changes):
 //! - `output.bin`: the step's output bytes;
 //! - `key.json`: the readable [`KeyParts`] of the entry;
-//! - `meta.json`: payload digest and length, written last.
+//! - `meta.json`: payload digest and length, the entry's key and step, written last.
 //!
-//! Besides the entries, `<root>/v1/last/<node>.json` holds the last key parts seen for a node
+//! An entry is served only when all of it belongs to the folder it sits in: the payload matches
+//! the meta's digest and length, the meta names this folder's key and step, and `key.json`'s
+//! parts hash to that key. An entry copied into another key's folder (by hand, by a sync tool,
+//! on a cache shared between machines) is therefore a corrupt miss, never another node's data.
+//! Version 1 had no key in the meta; its `v1` folder is ignored.
+//!
+//! Besides the entries, `<root>/v2/last/<node>.json` holds the last key parts seen for a node
 //! identity, so a miss can be explained.
 //!
 //! Writes go to a temporary folder beside the entry and are renamed into place, so a reader sees
@@ -22,7 +28,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-const LAYOUT: &str = "v1";
+const LAYOUT: &str = "v2";
 const OUTPUT: &str = "output.bin";
 const KEY: &str = "key.json";
 const META: &str = "meta.json";
@@ -65,6 +71,8 @@ pub struct Meta {
     pub len: u64,
     /// The step name.
     pub step: String,
+    /// The entry's key (its folder name).
+    pub key: Digest,
     /// Seconds since the Unix epoch when written (for `gc`; never part of a key).
     pub created: u64,
 }
@@ -143,6 +151,7 @@ impl Store {
             payload: digest,
             len: bytes.len() as u64,
             step: parts.step.clone(),
+            key: *key,
             created: now(),
         };
         let result = (|| {
@@ -263,6 +272,16 @@ impl Store {
         Ok(out)
     }
 
+    /// Remove a leftover of [`Store::leftovers`]: a temporary entry folder or a temporary file
+    /// of an interrupted atomic write (e.g. in `last/`).
+    pub fn remove_leftover(path: &Path) -> Result<(), StoreError> {
+        if path.is_dir() {
+            fs::remove_dir_all(path).map_err(io_err("remove", path))
+        } else {
+            fs::remove_file(path).map_err(io_err("remove", path))
+        }
+    }
+
     /// Verify one entry folder; `Err(reason)` when unreadable.
     pub fn verify_dir(dir: &Path) -> Result<u64, String> {
         read_entry(dir).map(|e| e.bytes.len() as u64)
@@ -287,6 +306,32 @@ fn read_entry(dir: &Path) -> Result<Entry, String> {
     let meta_bytes = fs::read(dir.join(META)).map_err(|e| format!("no readable `{META}`: {e}"))?;
     let meta: Meta =
         serde_json::from_slice(&meta_bytes).map_err(|e| format!("garbled `{META}`: {e}"))?;
+    // The entry must belong to its folder: `<step>/<key>`.
+    let folder_key = Digest::from_hex(&file_name(dir));
+    let folder_step = dir.parent().map(file_name).unwrap_or_default();
+    if folder_key != Some(meta.key) {
+        return Err(format!(
+            "`{META}` belongs to key {}, not to this folder's {}",
+            meta.key.to_hex(),
+            file_name(dir)
+        ));
+    }
+    if meta.step != folder_step {
+        return Err(format!(
+            "`{META}` belongs to step `{}`, not to `{folder_step}`",
+            meta.step
+        ));
+    }
+    let parts_bytes = fs::read(dir.join(KEY)).map_err(|e| format!("no readable `{KEY}`: {e}"))?;
+    let parts: KeyParts =
+        serde_json::from_slice(&parts_bytes).map_err(|e| format!("garbled `{KEY}`: {e}"))?;
+    if parts.digest() != meta.key {
+        return Err(format!(
+            "`{KEY}` hashes to {}, not to the entry's key {}",
+            parts.digest().to_hex(),
+            meta.key.to_hex()
+        ));
+    }
     let bytes = fs::read(dir.join(OUTPUT)).map_err(|e| format!("no readable `{OUTPUT}`: {e}"))?;
     if bytes.len() as u64 != meta.len {
         return Err(format!(
@@ -299,8 +344,8 @@ fn read_entry(dir: &Path) -> Result<Entry, String> {
     if digest != meta.payload {
         return Err(format!(
             "`{OUTPUT}` digest {} does not match meta {} (garbled?)",
-            digest.short(),
-            meta.payload.short()
+            digest.to_hex(),
+            meta.payload.to_hex()
         ));
     }
     Ok(Entry { bytes, digest })
@@ -392,6 +437,59 @@ mod tests {
         // A second put of the same key keeps the valid entry.
         store.put(&p, &k, b"hello").unwrap();
         assert!(store.leftovers().unwrap().is_empty());
+    }
+
+    #[test]
+    fn an_entry_copied_into_another_keys_folder_is_never_served() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::new(dir.path());
+        let (a, mut b) = (parts(), parts());
+        b.version = 2;
+        let (ka, kb) = (a.digest(), b.digest());
+        store.put(&a, &ka, b"output of a").unwrap();
+        // Copy a's whole folder (payload, key.json, meta.json) to where b's entry would be.
+        let (src, dst) = (store.entry_dir("toy", &ka), store.entry_dir("toy", &kb));
+        fs::create_dir_all(&dst).unwrap();
+        for f in [OUTPUT, KEY, META] {
+            fs::copy(src.join(f), dst.join(f)).unwrap();
+        }
+        match store.get("toy", &kb) {
+            Lookup::Corrupt(why) => assert!(why.contains("belongs to key"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        // Also with the meta rewritten for b's key: key.json still hashes to a's key.
+        let meta: Meta = serde_json::from_slice(&fs::read(dst.join(META)).unwrap()).unwrap();
+        let forged = Meta { key: kb, ..meta };
+        fs::write(dst.join(META), to_json(&forged)).unwrap();
+        match store.get("toy", &kb) {
+            Lookup::Corrupt(why) => assert!(why.contains("hashes to"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        // Or under another step's folder.
+        let other = dir.path().join(LAYOUT).join("other").join(ka.to_hex());
+        fs::create_dir_all(&other).unwrap();
+        for f in [OUTPUT, KEY, META] {
+            fs::copy(src.join(f), other.join(f)).unwrap();
+        }
+        let why = Store::verify_dir(&other).unwrap_err();
+        assert!(why.contains("belongs to step"), "{why}");
+        assert!(Store::verify_dir(&src).is_ok());
+    }
+
+    #[test]
+    fn a_leftover_temporary_file_in_last_is_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::new(dir.path());
+        store.set_last_parts("node", &parts()).unwrap();
+        let stray = dir.path().join(LAYOUT).join("last").join(".x.json.tmp-1-2");
+        fs::write(&stray, b"half").unwrap();
+        let left = store.leftovers().unwrap();
+        assert_eq!(left, vec![stray.clone()]);
+        for l in &left {
+            Store::remove_leftover(l).unwrap();
+        }
+        assert!(!stray.exists());
+        assert!(store.last_parts("node").is_some());
     }
 
     #[test]
