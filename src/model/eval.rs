@@ -207,7 +207,7 @@ pub fn group_table(
     }
     let mut table = Table::new(
         format!(
-            "Per action group: held-out windows and their round trips through {label} (DDIM              {steps} steps, at most {per_group} windows per group)"
+            "Per action group: held-out windows and their round trips through {label} (DDIM {steps} steps, at most {per_group} windows per group)"
         ),
         columns(),
     );
