@@ -190,14 +190,7 @@ pub fn group_table(
     per_group: usize,
     device: &Device,
 ) -> Table {
-    let train = data.split_windows(Split::Train);
-    let every = train.len().div_ceil(256).max(1);
-    let reference: Vec<Person> = train
-        .iter()
-        .step_by(every)
-        .map(|w| features_to_person("train", data.window_features(w), &data.stats))
-        .collect();
-    let reference = set_stats(&reference);
+    let reference = training_reference(data);
     let mut groups: std::collections::BTreeMap<String, Vec<Window>> = Default::default();
     for w in data.split_windows(Split::HeldOut) {
         groups
@@ -289,6 +282,18 @@ fn set_stats(motions: &[Person]) -> SetStats {
     }
 }
 
+/// The statistics of the reference set: every k-th training window (at most 256).
+fn training_reference(data: &Dataset) -> SetStats {
+    let train = data.split_windows(Split::Train);
+    let every = train.len().div_ceil(256).max(1);
+    let reference: Vec<Person> = train
+        .iter()
+        .step_by(every)
+        .map(|w| features_to_person("train", data.window_features(w), &data.stats))
+        .collect();
+    set_stats(&reference)
+}
+
 /// The table columns.
 pub fn columns() -> Vec<String> {
     [
@@ -343,14 +348,7 @@ pub fn evaluate(
     opts: &EvalOptions,
     device: &Device,
 ) -> EvalResult {
-    let train = data.split_windows(Split::Train);
-    let every = train.len().div_ceil(256).max(1);
-    let reference: Vec<Person> = train
-        .iter()
-        .step_by(every)
-        .map(|w| features_to_person("train", data.window_features(w), &data.stats))
-        .collect();
-    let reference = set_stats(&reference);
+    let reference = training_reference(data);
     let mut held = data.split_windows(Split::HeldOut);
     let held_out: Vec<Person> = held
         .iter()

@@ -29,6 +29,7 @@ pub mod schedule;
 pub mod train;
 pub mod train_config;
 mod train_engine;
+pub mod train_error;
 pub mod weights;
 
 pub use bench::{BenchFigures, TrainBench, bench_prior, bench_train};

@@ -18,8 +18,8 @@ use rayon::prelude::*;
 
 use super::fast::{FastPrior, Tape, Workspace};
 use super::prior::{FEATURE_DIM, Prior, PriorConfig};
-use super::train::{TrainError, io_err};
 use super::train_config::TrainParams;
+use super::train_error::{TrainError, io_err};
 use super::weights::{self, Dtype, NamedParam};
 
 /// AdamW's constants (burn's defaults, which the burn engine uses too).
