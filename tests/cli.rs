@@ -406,3 +406,29 @@ fn cache_commands_refuse_a_missing_folder_or_a_file() {
         }
     }
 }
+
+#[test]
+fn an_output_folder_of_dot_writes_into_a_fresh_out_dir() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = demo_pipeline(tmp.path(), |s| {
+        s.replace("preprocess = \"clean\"", "preprocess = \".\"")
+    });
+    assert!(
+        std::fs::read_to_string(&p)
+            .unwrap()
+            .contains("preprocess = \".\"")
+    );
+    let out = ok(mochi(
+        &[
+            "run",
+            p.to_str().unwrap(),
+            "--cache",
+            "c",
+            "--out",
+            "fresh/out",
+        ],
+        tmp.path(),
+    ));
+    assert!(out.contains("files in"), "{out}");
+    assert!(tmp.path().join("fresh/out/scene.toml").is_file());
+}

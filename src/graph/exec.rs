@@ -460,7 +460,14 @@ fn export(plan: &Plan, done: &[Option<Done>], out_dir: &Path) -> Result<Vec<Path
         let Some(value) = done[i].as_ref().and_then(|d| d.value.clone()) else {
             continue;
         };
-        let mut dir = out_dir.join(folder);
+        // `"."` (or `a/./b`) names the out folder itself: drop the `.` components, which
+        // `create_dir_all` cannot create in a folder that does not exist yet.
+        let mut dir = out_dir.to_path_buf();
+        for c in Path::new(folder).components() {
+            if c != std::path::Component::CurDir {
+                dir.push(c);
+            }
+        }
         let variant = node.variant_dir();
         if !variant.is_empty() {
             dir = dir.join(variant);
