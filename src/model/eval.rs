@@ -122,18 +122,6 @@ pub fn sample(
         .collect()
 }
 
-/// Per held-out window: invert, regenerate, MPJPE (cm) against the window's joints.
-fn round_trip_mpjpe(
-    model: &Prior,
-    data: &Dataset,
-    windows: &[Window],
-    stats: &Normalizer,
-    steps: usize,
-    device: &Device,
-) -> Option<f64> {
-    round_trips(model, data, windows, stats, steps, device).0
-}
-
 /// The action group of a clip: its list's `group`, else the CMU category of its name
 /// (`train/walking_extra/walking_3` → `walking`).
 pub fn action_group(clip: &super::dataset::ClipInfo) -> String {
@@ -149,7 +137,8 @@ pub fn action_group(clip: &super::dataset::ClipInfo) -> String {
     category.trim_end_matches("_extra").to_string()
 }
 
-/// [`round_trip_mpjpe`] and the regenerated motions.
+/// Per held-out window: invert, regenerate; the mean MPJPE (cm) against the windows' joints
+/// and the regenerated motions.
 fn round_trips(
     model: &Prior,
     data: &Dataset,
@@ -390,7 +379,7 @@ pub fn evaluate(
     };
     hist_row(&mut histograms, "training windows (reference)", &reference);
     let samples = sample(prior, stats, opts, device);
-    let mpjpe = round_trip_mpjpe(prior, data, &held, stats, opts.ddim_steps, device);
+    let mpjpe = round_trips(prior, data, &held, stats, opts.ddim_steps, device).0;
     let prior_stats = set_stats(&samples);
     table.push_row(
         vec![("set".into(), label.to_string())],
@@ -404,7 +393,7 @@ pub fn evaluate(
     );
     hist_row(&mut histograms, "held-out CMU windows", &held_stats);
     let random_samples = sample(random, stats, opts, device);
-    let mpjpe = round_trip_mpjpe(random, data, &held, stats, opts.ddim_steps, device);
+    let mpjpe = round_trips(random, data, &held, stats, opts.ddim_steps, device).0;
     let random_stats = set_stats(&random_samples);
     table.push_row(
         vec![("set".into(), "random init".into())],
